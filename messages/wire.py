@@ -1,0 +1,157 @@
+"""Encoding and decoding of messages as ZeroMQ multipart messages (layout in ``WIRE.md``).
+
+``encode`` returns the frames to hand to ``socket.send_multipart(frames, copy=False)``: the array
+frames *are* the arrays' buffers (no copy). ``decode`` takes the frames from
+``socket.recv_multipart(copy=False)`` and returns arrays that view the received buffers
+(read-only, no copy). It validates everything against the declaration before building the message,
+so a message is either accepted whole or rejected with a :class:`DecodeError` saying why.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+from typing import Sequence
+
+import numpy as np
+
+from .spec import Message, MessageError
+from .types import TYPES
+
+MAGIC = b"DPUP"
+WIRE_VERSION = 1
+#: magic, wire version, flags, seq, stamp, pub_time, publisher id, JSON length
+PREFIX = struct.Struct("<4sHHQddQI")
+MAX_HEADER_BYTES = 1 << 20
+
+
+class DecodeError(MessageError):
+    """A received message was rejected; ``str(err)`` is the reason."""
+
+
+def topic_frame(topic: str) -> bytes:
+    """Frame 0: the topic name, NUL-terminated, so that ZeroMQ's prefix matching is exact."""
+    return topic.encode() + b"\0"
+
+
+def encode(topic: str | bytes, msg: Message, seq: int, pub_time: float, publisher: int = 0) -> list:
+    """Frames for ``msg`` on ``topic``. ``topic`` may be a precomputed :func:`topic_frame`."""
+    spec = msg.spec
+    d = msg.__dict__
+    arrays = []
+    descr = []
+    for a in spec.arrays:
+        v = d.get(a.name)
+        if v is None:
+            continue
+        if not v.flags.c_contiguous or v.dtype.byteorder == ">":
+            v = np.ascontiguousarray(v, dtype=a.wire_dtype)
+        arrays.append(v)
+        descr.append([a.name, a.dtype, list(v.shape)])
+    header_json = json.dumps(
+        {"type": spec.name, "version": spec.version,
+         "fields": {s.name: d[s.name] for s in spec.scalars}, "arrays": descr},
+        separators=(",", ":"), allow_nan=False, default=_json_default).encode()
+    prefix = PREFIX.pack(MAGIC, WIRE_VERSION, 0, seq, msg.stamp, pub_time, publisher, len(header_json))
+    t = topic if isinstance(topic, bytes) else topic_frame(topic)
+    return [t, prefix + header_json, *arrays]
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
+
+
+def _buffer(frame) -> memoryview:
+    b = getattr(frame, "buffer", None)
+    return memoryview(frame) if b is None else b
+
+
+def decode(frames: Sequence, expected_type: type[Message] | None = None) -> tuple[str, Message]:
+    """Decode a multipart message into ``(topic, message)`` or raise :class:`DecodeError`."""
+    if len(frames) < 2:
+        raise DecodeError(f"{len(frames)} frame(s); a message has at least a topic and a header")
+    topic_b = bytes(_buffer(frames[0]))
+    if not topic_b.endswith(b"\0"):
+        raise DecodeError("topic frame is not NUL-terminated")
+    try:
+        topic = topic_b[:-1].decode()
+    except UnicodeDecodeError:
+        raise DecodeError("topic is not UTF-8") from None
+    header = _buffer(frames[1])
+    if len(header) < PREFIX.size:
+        raise DecodeError(f"header of {len(header)} bytes is shorter than the {PREFIX.size}-byte prefix")
+    magic, wire_version, _flags, seq, stamp, pub_time, publisher, json_len = PREFIX.unpack_from(header)
+    if magic != MAGIC:
+        raise DecodeError(f"bad magic {magic!r}, expected {MAGIC!r}")
+    if wire_version != WIRE_VERSION:
+        raise DecodeError(f"wire version {wire_version}, this decoder reads {WIRE_VERSION}")
+    if json_len != len(header) - PREFIX.size or json_len > MAX_HEADER_BYTES:
+        raise DecodeError(f"header says {json_len} JSON bytes, frame has {len(header) - PREFIX.size}")
+    try:
+        meta = json.loads(bytes(header[PREFIX.size:]))
+    except (UnicodeDecodeError, ValueError) as e:
+        raise DecodeError(f"header JSON unreadable: {e}") from None
+    if not isinstance(meta, dict):
+        raise DecodeError("header JSON is not an object")
+    type_name = meta.get("type")
+    cls = TYPES.get(type_name) if isinstance(type_name, str) else None
+    if cls is None:
+        raise DecodeError(f"unknown message type {type_name!r}")
+    if expected_type is not None and cls is not expected_type:
+        raise DecodeError(f"type {type_name}, this topic carries {expected_type.spec.name}")
+    spec = cls.spec
+    if meta.get("version") != spec.version:
+        raise DecodeError(f"{spec.name} version {meta.get('version')!r}, expected {spec.version}")
+    if not math.isfinite(stamp) and not math.isnan(stamp):
+        raise DecodeError(f"stamp {stamp} is infinite")
+
+    fields = meta.get("fields")
+    if not isinstance(fields, dict):
+        raise DecodeError("header 'fields' is not an object")
+    unknown = set(fields) - {s.name for s in spec.scalars}
+    if unknown:
+        raise DecodeError(f"{spec.name}: unknown fields {sorted(unknown)}")
+    scalars = {}
+    for s in spec.scalars:
+        if s.name not in fields:
+            raise DecodeError(f"{spec.name}.{s.name}: missing")
+        try:
+            scalars[s.name] = s.check(fields[s.name])
+        except MessageError as e:
+            raise DecodeError(f"{spec.name}.{e}") from None
+
+    descr = meta.get("arrays")
+    if not isinstance(descr, list):
+        raise DecodeError("header 'arrays' is not a list")
+    if len(frames) != 2 + len(descr):
+        raise DecodeError(f"header lists {len(descr)} arrays, message has {len(frames) - 2} array frames")
+    by_name = {a.name: a for a in spec.arrays}
+    arrays: dict[str, np.ndarray] = {}
+    for i, item in enumerate(descr):
+        if not (isinstance(item, list) and len(item) == 3 and isinstance(item[0], str)
+                and isinstance(item[2], list) and all(type(n) is int and n >= 0 for n in item[2])):
+            raise DecodeError(f"array descriptor {i} is malformed")
+        name, dtype, shape = item
+        a = by_name.get(name)
+        if a is None:
+            raise DecodeError(f"{spec.name}: unknown array {name!r}")
+        if name in arrays:
+            raise DecodeError(f"{spec.name}.{name}: sent twice")
+        if dtype != a.dtype:
+            raise DecodeError(f"{spec.name}.{name}: dtype {dtype!r}, expected {a.dtype}")
+        buf = _buffer(frames[2 + i])
+        wire = a.wire_dtype
+        expected = wire.itemsize * math.prod(shape)
+        if buf.nbytes != expected:
+            raise DecodeError(f"{spec.name}.{name}: {buf.nbytes} bytes, shape {shape} needs {expected}")
+        arrays[name] = np.frombuffer(buf, dtype=wire).reshape(shape)
+    try:
+        spec.check_arrays(arrays)
+    except MessageError as e:
+        raise DecodeError(str(e)) from None
+    return topic, cls._from_wire(stamp, seq, pub_time, publisher, scalars, arrays)
