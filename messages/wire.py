@@ -71,6 +71,18 @@ def _buffer(frame) -> memoryview:
     return memoryview(frame) if b is None else b
 
 
+def read_prefix(header_frame) -> tuple[int, float, float, int]:
+    """``(seq, stamp, pub_time, publisher)`` from a header frame, without decoding the rest
+    (for counting and skipping messages cheaply). Raises :class:`DecodeError` if it is no header."""
+    buf = _buffer(header_frame)
+    if len(buf) < PREFIX.size:
+        raise DecodeError(f"header of {len(buf)} bytes is shorter than the {PREFIX.size}-byte prefix")
+    magic, wire_version, _flags, seq, stamp, pub_time, publisher, _n = PREFIX.unpack_from(buf)
+    if magic != MAGIC or wire_version != WIRE_VERSION:
+        raise DecodeError(f"bad magic {magic!r} or wire version {wire_version}")
+    return seq, stamp, pub_time, publisher
+
+
 def decode(frames: Sequence, expected_type: type[Message] | None = None) -> tuple[str, Message]:
     """Decode a multipart message into ``(topic, message)`` or raise :class:`DecodeError`."""
     if len(frames) < 2:
