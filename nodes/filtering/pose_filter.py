@@ -1,0 +1,179 @@
+"""Streaming outlier rejection and fixed-lag smoothing of joint rotations and root translation (/pose).
+
+Rotations are filtered in a local chart (:mod:`quaternion_chart`): each joint's rotations are rotation
+vectors around a per-joint anchor, which moves to the newest sample whenever that sample is more than
+``reanchor_angle`` from it (the window is re-expressed in the new chart). Root translation is a
+plain 3-vector channel. Each frame:
+
+1. quaternions that are not finite or have a norm far from 1 are *invalid*: not finite / near zero →
+   missing (predicted); otherwise normalised and flagged ``FLAG_INVALID_INPUT``;
+2. the next frame is predicted from the cleaned history (eq. 3 with one extra data-free frame);
+3. each joint's angular distance to its prediction (and the root's distance, in metres) is tested
+   against a robust running scale (:mod:`robust_gate`); most joints failing rejects the frame;
+4. rejected / missing channels are replaced by the prediction and flagged; a channel rejected more
+   than ``max_rejected`` frames in a row is re-acquired;
+5. the cleaned frame enters the fixed-lag smoother, which emits the frame ``lag`` back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from messages.types import FLAG_INVALID_INPUT, FLAG_OUTLIER, FLAG_PREDICTED
+
+from . import quaternion_chart as qc
+from .fixed_lag_smoother import FixedLagSmoother
+from .robust_gate import RobustGate
+
+
+@dataclass
+class PoseFilterConfig:
+    window: int = 15
+    lag: int = 4
+    delta: float = 10.0
+    gate_k: float = 6.0
+    gate_floor_rad: float = 0.35       # ≈ 20°
+    gate_floor_m: float = 0.05
+    frame_reject_fraction: float = 0.5
+    max_rejected: int = 6
+    norm_tolerance: float = 1e-3       # |‖q‖ − 1| above this is flagged as invalid input
+    reanchor_angle: float = 0.5        # rad from the anchor before the chart is moved
+    smooth: bool = True
+
+
+@dataclass
+class FilteredPose:
+    rotations: np.ndarray       # (J, 4) unit quaternions w, x, y, z
+    root_translation: np.ndarray  # (3,)
+    joint_flags: np.ndarray     # (J,) uint8
+    flags: int
+    tag: Any
+
+
+class PoseFilter:
+    def __init__(self, n_joints: int, config: PoseFilterConfig | None = None):
+        self.cfg = c = config or PoseFilterConfig()
+        self.n = n_joints
+        self.emit_lag = c.lag if c.smooth else 0
+        # channels 0..J−1: chart vectors of the rotations; channel J: root translation
+        self.smoother = FixedLagSmoother((n_joints + 1, 3), c.window, self.emit_lag, c.delta)
+        self.chart: qc.LocalChart | None = None
+        self.gate = RobustGate(n_joints + 1, k=c.gate_k, floor=c.gate_floor_rad)
+        self.gate.floor = np.r_[np.full(n_joints, c.gate_floor_rad), c.gate_floor_m]
+        self.gate.initial_scale = self.gate.floor / c.gate_k
+        self.gate.reset()
+        w = c.window
+        self._flags = np.zeros((w, n_joints), dtype=np.uint8)
+        self._frame_flags = np.zeros(w, dtype=np.int64)
+        self._tags: list[Any] = [None] * w
+        self._real = np.zeros(w, dtype=bool)
+        self.rejected_run = np.zeros(n_joints + 1, dtype=int)
+
+    def reset(self) -> None:
+        self.smoother.reset()
+        self.gate.reset()
+        self.chart = None
+        self.rejected_run[:] = 0
+        self._real[:] = False
+
+    @property
+    def pending(self) -> int:
+        s = self.smoother
+        n = min(s.count, self.emit_lag)
+        return int(sum(self._real[(s.newest - k) % s.window] for k in range(n)))
+
+    def step(self, rotations: np.ndarray, root_translation: np.ndarray, tag: Any = None,
+             flags: int = 0) -> FilteredPose | None:
+        cfg, n = self.cfg, self.n
+        q = np.asarray(rotations, dtype=float)
+        t = np.asarray(root_translation, dtype=float)
+        jflags = np.zeros(n, dtype=np.uint8)
+        q, norm = qc.normalize(q)
+        finite = np.isfinite(q).all(axis=1) & np.isfinite(norm)
+        missing = ~finite | (norm < 1e-6)
+        off_unit = ~missing & (np.abs(norm - 1.0) > cfg.norm_tolerance)
+        jflags[missing] |= FLAG_INVALID_INPUT | FLAG_PREDICTED
+        jflags[off_unit] |= FLAG_INVALID_INPUT
+        t_missing = not np.isfinite(t).all()
+        if missing.any() or off_unit.any() or t_missing:
+            flags |= FLAG_INVALID_INPUT
+        q[missing] = (1.0, 0.0, 0.0, 0.0)
+        if self.chart is None:
+            if missing.all():
+                return None
+            self.chart = qc.LocalChart(q)
+        x = np.empty((n + 1, 3))
+        x[:n] = self.chart.to_chart(q)
+        x[n] = 0.0 if t_missing else t
+        chan_missing = np.r_[missing, t_missing]
+        predicted = self.smoother.predict()
+        if predicted is None:
+            if t_missing:
+                x[n] = 0.0
+            rejected = np.zeros(n + 1, dtype=bool)
+            cleaned = x
+        else:
+            x[chan_missing] = predicted[chan_missing]
+            residual = np.linalg.norm(x - predicted, axis=1)
+            rejected = ~chan_missing & (residual > self.gate.thresholds())
+            rot_valid = ~chan_missing[:n]
+            if rejected[:n].sum() >= cfg.frame_reject_fraction * max(rot_valid.sum(), 1):
+                rejected = ~chan_missing
+            reacquire = rejected & (self.rejected_run >= cfg.max_rejected)
+            rejected &= ~reacquire
+            self.rejected_run = np.where(rejected, self.rejected_run + 1, 0)
+            self.gate.update(residual, ~rejected & ~chan_missing & ~reacquire)
+            self.gate.scale[reacquire] = self.gate.initial_scale[reacquire]
+            cleaned = np.where((rejected | chan_missing)[:, None], predicted, x)
+        jflags[rejected[:n]] |= FLAG_OUTLIER | FLAG_PREDICTED
+        if rejected.any():
+            flags |= FLAG_OUTLIER
+        if rejected.any() or chan_missing.any():
+            flags |= FLAG_PREDICTED
+        out = self._push(cleaned, jflags, flags, tag, real=True)
+        self._maybe_reanchor(cleaned)
+        return out
+
+    def _maybe_reanchor(self, cleaned: np.ndarray) -> None:
+        n = self.n
+        far = np.linalg.norm(cleaned[:n], axis=1) > self.cfg.reanchor_angle
+        if far.any():
+            new = self.chart.anchors.copy()
+            new[far] = self.chart.from_chart(cleaned[:n])[far]
+            self.chart.reanchor(far, new, self.smoother.buffer[:, :n])
+
+    def _push(self, cleaned, jflags, flags, tag, real):
+        s = self.smoother
+        out = s.push(cleaned)
+        slot = s.newest
+        self._flags[slot] = jflags
+        self._frame_flags[slot] = flags
+        self._tags[slot] = tag
+        self._real[slot] = real
+        if out is None:
+            return None
+        lag_slot = (slot - self.emit_lag) % s.window
+        if not self._real[lag_slot]:
+            return None
+        rot = self.chart.from_chart(out[:self.n])
+        return FilteredPose(rot, out[self.n].copy(), self._flags[lag_slot].copy(),
+                            int(self._frame_flags[lag_slot]), self._tags[lag_slot])
+
+    def fill(self, frames: int = 1) -> list[FilteredPose]:
+        outs = []
+        for _ in range(frames):
+            p = self.smoother.predict()
+            if p is None:
+                break
+            jf = np.full(self.n, FLAG_PREDICTED, dtype=np.uint8)
+            o = self._push(p, jf, FLAG_PREDICTED, None, real=False)
+            self._maybe_reanchor(p)
+            if o is not None:
+                outs.append(o)
+        return outs
+
+    def flush(self) -> list[FilteredPose]:
+        return self.fill(self.emit_lag) if self.pending else []

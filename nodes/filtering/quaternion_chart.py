@@ -1,0 +1,110 @@
+"""Rotations smoothed as rotations: a local chart (rotation vectors around a per-joint anchor).
+
+Linear filters need a vector space. For each joint we keep an anchor rotation ``a`` and represent
+a rotation ``q`` by ``v = log(a⁻¹ q)`` (a rotation vector, radians). A rotation at constant angular
+velocity through the anchor, ``q(t) = a exp(ω t)``, is exactly linear in this chart, so the
+fixed-lag smoother's exactness for straight lines carries over to uniform rotation. The log takes
+the hemisphere ``w ≥ 0`` of ``a⁻¹ q``, so the chart ignores the q / −q sign ambiguity, and anchors are
+moved to the latest sample (:meth:`LocalChart.reanchor`) before the chart's distortion grows: no
+Euler angles, no wrap.
+
+The per-frame path is hand-vectorised numpy on (J, 4) arrays because scipy's ``Rotation`` costs
+15–50 µs per call here and a frame needs six such calls; the helpers are tested against scipy.
+Quaternions are w, x, y, z.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def left_matrix(q: np.ndarray) -> np.ndarray:
+    """(…, 4, 4) matrices L with ``L(q) @ p == q ⊗ p`` (Hamilton product, w-x-y-z)."""
+    w, x, y, z = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
+    return np.stack([
+        np.stack([w, -x, -y, -z], -1),
+        np.stack([x, w, -z, y], -1),
+        np.stack([y, z, w, -x], -1),
+        np.stack([z, -y, x, w], -1),
+    ], -2)
+
+
+def conjugate(q: np.ndarray) -> np.ndarray:
+    return np.asarray(q, dtype=float) * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a ⊗ b`` of broadcastable quaternion arrays."""
+    return np.einsum("...ij,...j->...i", left_matrix(a), np.asarray(b, dtype=float))
+
+
+def log(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (…, 3) of unit quaternions (…, 4); q and −q give the same vector."""
+    q = np.asarray(q, dtype=float)
+    w = q[..., 0]
+    v = q[..., 1:] * np.where(w < 0, -1.0, 1.0)[..., None]
+    s = np.linalg.norm(v, axis=-1)
+    angle = 2.0 * np.arctan2(s, np.abs(w))
+    # angle / s → 2 as s → 0 (series 2 + s²/3 keeps it exact to double precision)
+    scale = np.where(s > 1e-8, angle / np.maximum(s, 1e-300), 2.0 + s * s / 3.0)
+    return v * scale[..., None]
+
+
+def exp(v: np.ndarray) -> np.ndarray:
+    """Unit quaternions (…, 4) of rotation vectors (…, 3)."""
+    v = np.asarray(v, dtype=float)
+    angle = np.linalg.norm(v, axis=-1)
+    half = 0.5 * angle
+    scale = np.where(angle > 1e-8, np.sin(half) / np.maximum(angle, 1e-300), 0.5 - angle * angle / 48.0)
+    return np.concatenate([np.cos(half)[..., None], v * scale[..., None]], axis=-1)
+
+
+def sign_continuous(q: np.ndarray) -> np.ndarray:
+    """Flip signs along axis 0 (time) so that consecutive quaternions have a non-negative dot product."""
+    q = np.array(q, dtype=float)
+    if len(q) < 2:
+        return q
+    flips = np.einsum("t...i,t...i->t...", q[1:], q[:-1]) < 0
+    sign = np.where(np.cumsum(flips, axis=0) % 2 == 1, -1.0, 1.0)
+    q[1:] *= sign[..., None]
+    return q
+
+
+def normalize(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit quaternions and the input norms."""
+    q = np.asarray(q, dtype=float)
+    n = np.linalg.norm(q, axis=-1)
+    return q / np.where(n > 0, n, 1.0)[..., None], n
+
+
+class LocalChart:
+    """Per-joint anchors and the maps between unit quaternions (J, 4) and chart vectors (J, 3)."""
+
+    def __init__(self, anchors: np.ndarray):
+        self.set_anchors(np.asarray(anchors, dtype=float), np.ones(len(anchors), dtype=bool))
+
+    def set_anchors(self, anchors: np.ndarray, which: np.ndarray) -> None:
+        if not hasattr(self, "anchors"):
+            self.anchors = np.array(anchors, dtype=float)
+        else:
+            self.anchors[which] = anchors[which]
+        self._to = left_matrix(conjugate(self.anchors))
+        self._from = left_matrix(self.anchors)
+
+    def to_chart(self, q: np.ndarray) -> np.ndarray:
+        return log(np.einsum("jab,jb->ja", self._to, q))
+
+    def from_chart(self, v: np.ndarray) -> np.ndarray:
+        return np.einsum("jab,jb->ja", self._from, exp(v))
+
+    def reanchor(self, which: np.ndarray, new_anchors: np.ndarray, history: np.ndarray) -> None:
+        """Move the anchors of joints ``which`` to ``new_anchors`` (J, 4), re-expressing
+        ``history`` (…, J, 3) — chart vectors in the old chart — in place."""
+        idx = np.flatnonzero(which)
+        if idx.size == 0:
+            return
+        old = self.anchors[idx]
+        # v_new = log(b⁻¹ a exp(v_old)) for old anchor a and new anchor b
+        change = left_matrix(multiply(conjugate(new_anchors[idx]), old))
+        history[..., idx, :] = log(np.einsum("jab,...jb->...ja", change, exp(history[..., idx, :])))
+        self.set_anchors(new_anchors, which)

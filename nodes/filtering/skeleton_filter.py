@@ -1,0 +1,178 @@
+"""Streaming outlier rejection and fixed-lag smoothing of joint positions (the /skeleton filter).
+
+Per frame, in this order (each step is its own module):
+
+1. joints that are not finite (or exactly zero: "not tracked") are *missing*;
+2. the next frame is predicted from the cleaned history (:func:`fixed_lag_smoother.prediction_weights`);
+3. left/right limb swaps against that prediction are detected and undone (:mod:`joint_consistency`);
+4. each joint's distance to its prediction is tested against a robust running scale
+   (:mod:`robust_gate`), its gate narrowed by low sensor confidence (:mod:`sensor_confidence`) and a
+   joint at half the gate is also rejected when one of its bones changed length
+   (:class:`joint_consistency.BoneLengths`); when most joints fail, the whole frame is rejected;
+5. rejected and missing joints are replaced by the prediction and flagged; a joint rejected for
+   more than ``max_rejected`` frames in a row is re-acquired from the measurement (the track moved);
+6. the cleaned frame enters the fixed-lag smoother (eq. 3), which emits the frame ``lag`` back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from messages.joint_sets import NITE15_BONES, NITE15_MIRROR
+from messages.types import FLAG_INVALID_INPUT, FLAG_LOW_CONFIDENCE, FLAG_OUTLIER, FLAG_PREDICTED
+
+from .fixed_lag_smoother import FixedLagSmoother
+from .joint_consistency import BoneLengths, detect_swaps, unswap
+from .robust_gate import RobustGate
+from .sensor_confidence import gate_scale, low_confidence
+
+
+@dataclass
+class SkeletonFilterConfig:
+    window: int = 15
+    lag: int = 4
+    delta: float = 10.0
+    gate_k: float = 6.0            # gate = k × robust residual scale …
+    gate_floor: float = 0.04       # … but never below this (m)
+    bone_tolerance: float = 0.25   # relative bone-length change that makes a half-gate joint an outlier
+    swap_ratio: float = 0.25       # a swap must cut the squared residual to this fraction
+    frame_reject_fraction: float = 0.5  # this fraction of joints rejected → the whole frame is
+    max_rejected: int = 6          # consecutive rejections before a joint is re-acquired
+    confidence_threshold: float = 0.5
+    smooth: bool = True            # False: outlier rejection only (lag 0, no smoothing)
+
+
+@dataclass
+class FilteredSkeleton:
+    positions: np.ndarray     # (N, 3) float64
+    confidence: np.ndarray    # (N,)
+    joint_flags: np.ndarray   # (N,) uint8
+    flags: int
+    tag: Any                  # what was passed to step() with this frame (e.g. its message)
+
+
+class SkeletonFilter:
+    def __init__(self, config: SkeletonFilterConfig | None = None, n_joints: int = 15,
+                 bones=NITE15_BONES, mirror=NITE15_MIRROR):
+        self.cfg = c = config or SkeletonFilterConfig()
+        self.n = n_joints
+        lag = c.lag if c.smooth else 0
+        self.smoother = FixedLagSmoother((n_joints, 3), c.window, lag, c.delta)
+        self.emit_lag = lag
+        self.gate = RobustGate(n_joints, k=c.gate_k, floor=c.gate_floor)
+        self.bones = BoneLengths(bones, n_joints)
+        self.mirror = mirror
+        w = c.window
+        self._flags = np.zeros((w, n_joints), dtype=np.uint8)
+        self._frame_flags = np.zeros(w, dtype=np.int64)
+        self._confidence = np.zeros((w, n_joints))
+        self._tags: list[Any] = [None] * w
+        self._real = np.zeros(w, dtype=bool)
+        self.rejected_run = np.zeros(n_joints, dtype=int)
+        self.last_raw = None
+
+    def reset(self) -> None:
+        self.smoother.reset()
+        self.gate.reset()
+        self.bones.reset()
+        self.rejected_run[:] = 0
+        self._real[:] = False
+
+    @property
+    def pending(self) -> int:
+        """Real frames pushed but not yet emitted."""
+        s = self.smoother
+        n = min(s.count, self.emit_lag)
+        return int(sum(self._real[(s.newest - k) % s.window] for k in range(n)))
+
+    def step(self, positions: np.ndarray, confidence: np.ndarray | None = None, tag: Any = None,
+             flags: int = 0) -> FilteredSkeleton | None:
+        """Filter one frame; return the filtered frame ``lag`` frames back, if there is one."""
+        x = np.asarray(positions, dtype=float)
+        n = self.n
+        conf = np.ones(n) if confidence is None else np.nan_to_num(np.asarray(confidence, dtype=float), nan=0.0)
+        jflags = np.zeros(n, dtype=np.uint8)
+        missing = ~np.isfinite(x).all(axis=1) | (x == 0).all(axis=1)
+        jflags[missing] |= FLAG_INVALID_INPUT | FLAG_PREDICTED
+        low = low_confidence(conf, self.cfg.confidence_threshold)
+        jflags[low] |= FLAG_LOW_CONFIDENCE
+        predicted = self.smoother.predict()
+        if predicted is None:
+            if missing.all():
+                return None  # nothing to start from: the caller counts the dropped frame
+            x = np.where(missing[:, None], x[~missing].mean(axis=0), x)
+            cleaned, rejected = x, np.zeros(n, dtype=bool)
+        else:
+            x = np.where(missing[:, None], predicted, x)
+            cleaned, rejected = self._reject(x, predicted, conf, missing, jflags)
+        if (jflags & FLAG_OUTLIER).any():
+            flags |= FLAG_OUTLIER
+        if missing.any():
+            flags |= FLAG_INVALID_INPUT
+        if rejected.any() or missing.any():
+            flags |= FLAG_PREDICTED
+        conf = np.where(rejected | missing, 0.0, conf)
+        return self._push(cleaned, conf, jflags, flags, tag, real=True)
+
+    def _reject(self, x, predicted, conf, missing, jflags):
+        cfg = self.cfg
+        swapped = detect_swaps(x, predicted, ratio=cfg.swap_ratio,
+                               min_cost=(cfg.gate_floor ** 2), mirror=self.mirror)
+        if swapped.size:
+            x = unswap(x, swapped, self.mirror)
+            both = np.r_[swapped, np.asarray(self.mirror)[swapped]]
+            jflags[both] |= FLAG_OUTLIER
+        residual = np.linalg.norm(x - predicted, axis=1)
+        z = residual / (self.gate.thresholds() * gate_scale(conf, cfg.confidence_threshold))
+        bone_dev = self.bones.joint_deviation(x)
+        rejected = ~missing & ((z > 1.0) | ((z > 0.5) & (bone_dev > cfg.bone_tolerance)))
+        if rejected.sum() >= cfg.frame_reject_fraction * (~missing).sum():
+            rejected = ~missing
+        reacquire = rejected & (self.rejected_run >= cfg.max_rejected)
+        rejected &= ~reacquire
+        self.rejected_run = np.where(rejected, self.rejected_run + 1, 0)
+        accepted = ~rejected & ~missing
+        self.gate.update(residual, accepted & ~reacquire)
+        if reacquire.any():
+            self.gate.scale[reacquire] = self.gate.initial_scale
+        cleaned = np.where((rejected | missing)[:, None], predicted, x)
+        self.bones.update(cleaned, accepted)
+        jflags[rejected] |= FLAG_OUTLIER | FLAG_PREDICTED
+        return cleaned, rejected
+
+    def _push(self, cleaned, conf, jflags, flags, tag, real):
+        s = self.smoother
+        out = s.push(cleaned)
+        slot = s.newest
+        self._flags[slot] = jflags
+        self._frame_flags[slot] = flags
+        self._confidence[slot] = conf
+        self._tags[slot] = tag
+        self._real[slot] = real
+        if out is None:
+            return None
+        lag_slot = (slot - self.emit_lag) % s.window
+        if not self._real[lag_slot]:
+            return None
+        return FilteredSkeleton(out, self._confidence[lag_slot].copy(), self._flags[lag_slot].copy(),
+                                int(self._frame_flags[lag_slot]), self._tags[lag_slot])
+
+    def fill(self, frames: int = 1) -> list[FilteredSkeleton]:
+        """Push ``frames`` predicted frames for input that never arrived (a gap); return what they emit."""
+        outs = []
+        for _ in range(frames):
+            p = self.smoother.predict()
+            if p is None:
+                break
+            jf = np.full(self.n, FLAG_PREDICTED, dtype=np.uint8)
+            o = self._push(p, np.zeros(self.n), jf, FLAG_PREDICTED, None, real=False)
+            if o is not None:
+                outs.append(o)
+        return outs
+
+    def flush(self) -> list[FilteredSkeleton]:
+        """Emit the frames still held back by the lag (extrapolating past the last input)."""
+        return self.fill(self.emit_lag) if self.pending else []
