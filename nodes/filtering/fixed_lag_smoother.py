@@ -117,10 +117,14 @@ class FixedLagSmoother:
     ``push(x)`` stores a sample and returns the estimate for the sample ``lag`` pushes ago (None
     until that many samples exist); ``predict()`` extrapolates one frame past the newest sample.
     While fewer than ``window`` samples exist, the weights of the shorter window are used.
+    ``predict_delta`` (default: ``delta``) is the smoothness weight of the prediction: a smaller one
+    follows accelerations more closely at the price of more noise.
     """
 
-    def __init__(self, shape: tuple[int, ...], window: int = 15, lag: int = 4, delta: float = 10.0):
+    def __init__(self, shape: tuple[int, ...], window: int = 15, lag: int = 4, delta: float = 10.0,
+                 predict_delta: float | None = None):
         fixed_lag_weights(window, lag, delta)  # validates
+        predict_delta = delta if predict_delta is None else predict_delta
         self.window, self.lag, self.delta = int(window), int(lag), float(delta)
         self.shape = tuple(shape)
         self.buffer = np.zeros((self.window, *self.shape))
@@ -128,7 +132,7 @@ class FixedLagSmoother:
         self.newest = -1        # slot of the newest sample
         w = self.window
         full = fixed_lag_weights(w, lag, delta)
-        pred = prediction_weights(w, delta)
+        pred = prediction_weights(w, predict_delta)
         # slot s of the ring holds the sample (s − newest − 1) mod W frames after the oldest
         self._smooth = np.stack([np.roll(full, p + 1) for p in range(w)])
         self._predict = np.stack([np.roll(pred, p + 1) for p in range(w)])
@@ -136,7 +140,7 @@ class FixedLagSmoother:
         self._smooth_short = [None] + [
             np.r_[fixed_lag_weights(n, lag, delta), np.zeros(w - n)] if n > lag else None
             for n in range(1, w + 1)]
-        self._predict_short = [None] + [np.r_[prediction_weights(n, delta), np.zeros(w - n)]
+        self._predict_short = [None] + [np.r_[prediction_weights(n, predict_delta), np.zeros(w - n)]
                                         for n in range(1, w + 1)]
 
     def reset(self) -> None:

@@ -34,6 +34,7 @@ class PoseFilterConfig:
     window: int = 15
     lag: int = 4
     delta: float = 10.0
+    predict_delta: float = 2.0
     gate_k: float = 6.0
     gate_floor_rad: float = 0.35       # ≈ 20°
     gate_floor_m: float = 0.05
@@ -59,7 +60,8 @@ class PoseFilter:
         self.n = n_joints
         self.emit_lag = c.lag if c.smooth else 0
         # channels 0..J−1: chart vectors of the rotations; channel J: root translation
-        self.smoother = FixedLagSmoother((n_joints + 1, 3), c.window, self.emit_lag, c.delta)
+        self.smoother = FixedLagSmoother((n_joints + 1, 3), c.window, self.emit_lag,
+                                         c.delta if c.smooth else 0.0, c.predict_delta)
         self.chart: qc.LocalChart | None = None
         self.gate = RobustGate(n_joints + 1, k=c.gate_k, floor=c.gate_floor_rad)
         self.gate.floor = np.r_[np.full(n_joints, c.gate_floor_rad), c.gate_floor_m]

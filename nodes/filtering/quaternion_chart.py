@@ -74,7 +74,8 @@ def normalize(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit quaternions and the input norms."""
     q = np.asarray(q, dtype=float)
     n = np.linalg.norm(q, axis=-1)
-    return q / np.where(n > 0, n, 1.0)[..., None], n
+    with np.errstate(invalid="ignore"):  # inf / inf: such rows are rejected by the caller
+        return q / np.where(n > 0, n, 1.0)[..., None], n
 
 
 class LocalChart:

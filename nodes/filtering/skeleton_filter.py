@@ -10,7 +10,8 @@ Per frame, in this order (each step is its own module):
    joint at half the gate is also rejected when one of its bones changed length
    (:class:`joint_consistency.BoneLengths`); when most joints fail, the whole frame is rejected;
 5. rejected and missing joints are replaced by the prediction and flagged; a joint rejected for
-   more than ``max_rejected`` frames in a row is re-acquired from the measurement (the track moved);
+   more than ``max_rejected`` frames in a row was right after all (the performer really moved that
+   way): it is re-acquired and its measurements of those frames are put back into the history;
 6. the cleaned frame enters the fixed-lag smoother (eq. 3), which emits the frame ``lag`` back.
 """
 
@@ -35,6 +36,9 @@ class SkeletonFilterConfig:
     window: int = 15
     lag: int = 4
     delta: float = 10.0
+    predict_delta: float = 2.0     # smoothness of the one-step prediction the gate compares with
+    warmup: int = 3                # frames after a reset during which the gate is ``warmup_scale`` wider
+    warmup_scale: float = 5.0
     gate_k: float = 6.0            # gate = k × robust residual scale …
     gate_floor: float = 0.04       # … but never below this (m)
     bone_tolerance: float = 0.25   # relative bone-length change that makes a half-gate joint an outlier
@@ -60,7 +64,9 @@ class SkeletonFilter:
         self.cfg = c = config or SkeletonFilterConfig()
         self.n = n_joints
         lag = c.lag if c.smooth else 0
-        self.smoother = FixedLagSmoother((n_joints, 3), c.window, lag, c.delta)
+        self.smoother = FixedLagSmoother((n_joints, 3), c.window, lag, c.delta if c.smooth else 0.0,
+                                         c.predict_delta)
+        self._measured = np.zeros((c.window, n_joints, 3))  # swap-corrected inputs, same slots
         self.emit_lag = lag
         self.gate = RobustGate(n_joints, k=c.gate_k, floor=c.gate_floor)
         self.bones = BoneLengths(bones, n_joints)
@@ -105,6 +111,7 @@ class SkeletonFilter:
                 return None  # nothing to start from: the caller counts the dropped frame
             x = np.where(missing[:, None], x[~missing].mean(axis=0), x)
             cleaned, rejected = x, np.zeros(n, dtype=bool)
+            self._last_measured = x
         else:
             x = np.where(missing[:, None], predicted, x)
             cleaned, rejected = self._reject(x, predicted, conf, missing, jflags)
@@ -125,8 +132,12 @@ class SkeletonFilter:
             x = unswap(x, swapped, self.mirror)
             both = np.r_[swapped, np.asarray(self.mirror)[swapped]]
             jflags[both] |= FLAG_OUTLIER
+        self._last_measured = x
         residual = np.linalg.norm(x - predicted, axis=1)
-        z = residual / (self.gate.thresholds() * gate_scale(conf, cfg.confidence_threshold))
+        gate = self.gate.thresholds() * gate_scale(conf, cfg.confidence_threshold)
+        if self.smoother.count < cfg.warmup:
+            gate = gate * cfg.warmup_scale
+        z = residual / gate
         bone_dev = self.bones.joint_deviation(x)
         rejected = ~missing & ((z > 1.0) | ((z > 0.5) & (bone_dev > cfg.bone_tolerance)))
         if rejected.sum() >= cfg.frame_reject_fraction * (~missing).sum():
@@ -137,16 +148,29 @@ class SkeletonFilter:
         accepted = ~rejected & ~missing
         self.gate.update(residual, accepted & ~reacquire)
         if reacquire.any():
-            self.gate.scale[reacquire] = self.gate.initial_scale
+            self._restore_measurements(reacquire)
+            self.gate.scale[reacquire] = np.maximum(residual[reacquire] / cfg.gate_k, self.gate.initial_scale)
         cleaned = np.where((rejected | missing)[:, None], predicted, x)
         self.bones.update(cleaned, accepted)
         jflags[rejected] |= FLAG_OUTLIER | FLAG_PREDICTED
         return cleaned, rejected
 
+    def _restore_measurements(self, joints: np.ndarray) -> None:
+        """Put the measurements of the last ``max_rejected`` frames of ``joints`` back into the history."""
+        s = self.smoother
+        for k in range(min(self.cfg.max_rejected, s.count)):
+            slot = (s.newest - k) % s.window
+            if self._real[slot]:
+                s.buffer[slot, joints] = self._measured[slot, joints]
+                self._flags[slot, joints] &= ~np.uint8(FLAG_OUTLIER | FLAG_PREDICTED)
+                if not (self._flags[slot] & FLAG_OUTLIER).any():
+                    self._frame_flags[slot] &= ~FLAG_OUTLIER
+
     def _push(self, cleaned, conf, jflags, flags, tag, real):
         s = self.smoother
         out = s.push(cleaned)
         slot = s.newest
+        self._measured[slot] = self._last_measured if real else cleaned
         self._flags[slot] = jflags
         self._frame_flags[slot] = flags
         self._confidence[slot] = conf
