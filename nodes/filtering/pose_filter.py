@@ -11,7 +11,8 @@ plain 3-vector channel. Each frame:
 3. each joint's angular distance to its prediction (and the root's distance, in metres) is tested
    against a robust running scale (:mod:`robust_gate`); most joints failing rejects the frame;
 4. rejected / missing channels are replaced by the prediction and flagged; a channel rejected more
-   than ``max_rejected`` frames in a row is re-acquired;
+   than ``max_rejected`` frames in a row was right after all: it is re-acquired, with its
+   measurements of those frames put back into the history;
 5. the cleaned frame enters the fixed-lag smoother, which emits the frame ``lag`` back.
 """
 
@@ -40,9 +41,12 @@ class PoseFilterConfig:
     gate_floor_m: float = 0.05
     frame_reject_fraction: float = 0.5
     max_rejected: int = 6
+    warmup: int = 3
+    warmup_scale: float = 5.0
     norm_tolerance: float = 1e-3       # |‖q‖ − 1| above this is flagged as invalid input
     reanchor_angle: float = 0.5        # rad from the anchor before the chart is moved
     smooth: bool = True
+    reject_outliers: bool = True   # False: smoothing only
 
 
 @dataclass
@@ -62,6 +66,7 @@ class PoseFilter:
         # channels 0..J−1: chart vectors of the rotations; channel J: root translation
         self.smoother = FixedLagSmoother((n_joints + 1, 3), c.window, self.emit_lag,
                                          c.delta if c.smooth else 0.0, c.predict_delta)
+        self._measured = np.zeros((c.window, n_joints + 1, 3))  # inputs in the chart, same slots
         self.chart: qc.LocalChart | None = None
         self.gate = RobustGate(n_joints + 1, k=c.gate_k, floor=c.gate_floor_rad)
         self.gate.floor = np.r_[np.full(n_joints, c.gate_floor_rad), c.gate_floor_m]
@@ -112,15 +117,18 @@ class PoseFilter:
         x[n] = 0.0 if t_missing else t
         chan_missing = np.r_[missing, t_missing]
         predicted = self.smoother.predict()
-        if predicted is None:
-            if t_missing:
-                x[n] = 0.0
+        if predicted is None or not cfg.reject_outliers:
+            if predicted is not None:
+                x[chan_missing] = predicted[chan_missing]
             rejected = np.zeros(n + 1, dtype=bool)
             cleaned = x
         else:
             x[chan_missing] = predicted[chan_missing]
             residual = np.linalg.norm(x - predicted, axis=1)
-            rejected = ~chan_missing & (residual > self.gate.thresholds())
+            gate = self.gate.thresholds()
+            if self.smoother.count < cfg.warmup:
+                gate = gate * cfg.warmup_scale
+            rejected = ~chan_missing & (residual > gate)
             rot_valid = ~chan_missing[:n]
             if rejected[:n].sum() >= cfg.frame_reject_fraction * max(rot_valid.sum(), 1):
                 rejected = ~chan_missing
@@ -128,13 +136,17 @@ class PoseFilter:
             rejected &= ~reacquire
             self.rejected_run = np.where(rejected, self.rejected_run + 1, 0)
             self.gate.update(residual, ~rejected & ~chan_missing & ~reacquire)
-            self.gate.scale[reacquire] = self.gate.initial_scale[reacquire]
+            if reacquire.any():
+                self._restore_measurements(reacquire)
+                self.gate.scale[reacquire] = np.maximum(residual[reacquire] / cfg.gate_k,
+                                                        self.gate.initial_scale[reacquire])
             cleaned = np.where((rejected | chan_missing)[:, None], predicted, x)
         jflags[rejected[:n]] |= FLAG_OUTLIER | FLAG_PREDICTED
         if rejected.any():
             flags |= FLAG_OUTLIER
         if rejected.any() or chan_missing.any():
             flags |= FLAG_PREDICTED
+        self._last_measured = x
         out = self._push(cleaned, jflags, flags, tag, real=True)
         self._maybe_reanchor(cleaned)
         return out
@@ -145,12 +157,24 @@ class PoseFilter:
         if far.any():
             new = self.chart.anchors.copy()
             new[far] = self.chart.from_chart(cleaned[:n])[far]
-            self.chart.reanchor(far, new, self.smoother.buffer[:, :n])
+            self.chart.reanchor(far, new, self.smoother.buffer[:, :n], self._measured[:, :n])
+
+    def _restore_measurements(self, channels: np.ndarray) -> None:
+        s = self.smoother
+        joints = channels[:self.n]
+        for k in range(min(self.cfg.max_rejected, s.count)):
+            slot = (s.newest - k) % s.window
+            if self._real[slot]:
+                s.buffer[slot, channels] = self._measured[slot, channels]
+                self._flags[slot, joints] &= ~np.uint8(FLAG_OUTLIER | FLAG_PREDICTED)
+                if not (self._flags[slot] & FLAG_OUTLIER).any() and not channels[self.n]:
+                    self._frame_flags[slot] &= ~FLAG_OUTLIER
 
     def _push(self, cleaned, jflags, flags, tag, real):
         s = self.smoother
         out = s.push(cleaned)
         slot = s.newest
+        self._measured[slot] = self._last_measured if real else cleaned
         self._flags[slot] = jflags
         self._frame_flags[slot] = flags
         self._tags[slot] = tag

@@ -98,14 +98,15 @@ class LocalChart:
     def from_chart(self, v: np.ndarray) -> np.ndarray:
         return np.einsum("jab,jb->ja", self._from, exp(v))
 
-    def reanchor(self, which: np.ndarray, new_anchors: np.ndarray, history: np.ndarray) -> None:
-        """Move the anchors of joints ``which`` to ``new_anchors`` (J, 4), re-expressing
-        ``history`` (…, J, 3) — chart vectors in the old chart — in place."""
+    def reanchor(self, which: np.ndarray, new_anchors: np.ndarray, *histories: np.ndarray) -> None:
+        """Move the anchors of joints ``which`` to ``new_anchors`` (J, 4), re-expressing each of
+        ``histories`` (…, J, 3) — chart vectors in the old chart — in place."""
         idx = np.flatnonzero(which)
         if idx.size == 0:
             return
         old = self.anchors[idx]
         # v_new = log(b⁻¹ a exp(v_old)) for old anchor a and new anchor b
         change = left_matrix(multiply(conjugate(new_anchors[idx]), old))
-        history[..., idx, :] = log(np.einsum("jab,...jb->...ja", change, exp(history[..., idx, :])))
+        for history in histories:
+            history[..., idx, :] = log(np.einsum("jab,...jb->...ja", change, exp(history[..., idx, :])))
         self.set_anchors(new_anchors, which)

@@ -47,6 +47,8 @@ class SkeletonFilterConfig:
     max_rejected: int = 6          # consecutive rejections before a joint is re-acquired
     confidence_threshold: float = 0.5
     smooth: bool = True            # False: outlier rejection only (lag 0, no smoothing)
+    reject_outliers: bool = True   # False: smoothing only
+
 
 
 @dataclass
@@ -114,7 +116,11 @@ class SkeletonFilter:
             self._last_measured = x
         else:
             x = np.where(missing[:, None], predicted, x)
-            cleaned, rejected = self._reject(x, predicted, conf, missing, jflags)
+            if self.cfg.reject_outliers:
+                cleaned, rejected = self._reject(x, predicted, conf, missing, jflags)
+            else:
+                cleaned, rejected = x, np.zeros(n, dtype=bool)
+                self._last_measured = x
         if (jflags & FLAG_OUTLIER).any():
             flags |= FLAG_OUTLIER
         if missing.any():
