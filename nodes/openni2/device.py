@@ -159,10 +159,11 @@ class Sensor:
         self.target, self.want_color, self.mode, self.rate, self.loop = target, color, mode, rate, loop
         self.log = log
         self.device = None
-        self.streams: dict[str, object] = {}
+        self.streams: dict[str, object] = {}  # started: read() reads them
+        self.idle: dict[str, object] = {}     # configured, not started
         self.intrinsics: dict[str, Intrinsics] = {}
         self.frame_counts: dict[str, int] = {}
-        self.mirrored = False
+        self.mirror: dict[str, bool] = {}   # per sensor: images arrive mirrored (flipped back on copy)
         self.fov_assumed = False
         self.last_index: dict[str, int] = {}
 
@@ -171,8 +172,11 @@ class Sensor:
         return self.target.kind == "file"
 
     # ------------------------------------------------------------------ opening
-    def open(self) -> None:
-        """Open the device and start its streams, or raise :class:`UserError` saying why not."""
+    def open(self, start_depth: bool = True) -> None:
+        """Open the device and start its streams, or raise :class:`UserError` saying why not.
+
+        ``start_depth=False`` configures the depth stream (mode, mirroring, intrinsics) without
+        starting it, for NiTE2, which reads depth through its own stream of the same sensor."""
         ni = library.openni2()
         t = self.target
         if t.kind == "file":
@@ -197,7 +201,7 @@ class Sensor:
             if t.kind == "file":
                 self.device.playback.set_speed(-1.0 if self.rate <= 0 else float(self.rate))
                 self.device.playback.set_repeat_enabled(bool(self.loop))
-            self._start("depth")
+            self._start("depth", start=start_depth)
             if self.want_color:
                 self._start("color")
         except BaseException:
@@ -219,7 +223,7 @@ class Sensor:
         return (f"uri '{t.label.removeprefix('device ')}': no such OpenNI2 device ({why}); devices present: "
                 f"{', '.join(present) or 'none'} (or use uri=dummy, or a path to an .oni file)")
 
-    def _start(self, sensor: str) -> None:
+    def _start(self, sensor: str, start: bool = True) -> None:
         ni = library.openni2()
         kind = ni.SENSOR_DEPTH if sensor == "depth" else ni.SENSOR_COLOR
         if not self.device.has_sensor(kind):
@@ -231,16 +235,29 @@ class Sensor:
             self._ensure_rgb(stream)
         if stream.is_property_supported(ni.c_api.ONI_STREAM_PROPERTY_MIRRORING) and not self.is_file:
             stream.set_mirroring_enabled(False)
-        if stream.is_property_supported(ni.c_api.ONI_STREAM_PROPERTY_MIRRORING):
-            mirrored = stream.get_mirroring_enabled()
-            if sensor == "depth":
-                self.mirrored = mirrored
         vm = stream.get_video_mode()
         self.intrinsics[sensor] = intrinsics_from_fov(vm.resolutionX, vm.resolutionY, *self._fov(stream, sensor))
         if self.is_file:
             self.frame_counts[sensor] = stream.get_number_of_frames()
-        stream.start()
-        self.streams[sensor] = stream
+        if start:
+            stream.start()
+            self.streams[sensor] = stream
+        else:
+            self.idle[sensor] = stream
+        self.mirror[sensor] = self.mirrored_now(sensor)
+
+    @property
+    def mirrored(self) -> bool:
+        return self.mirror.get("depth", False)
+
+    def mirrored_now(self, sensor: str = "depth") -> bool:
+        """Whether the sensor's images are mirrored now (a property every stream of the sensor
+        shares, NiTE2's too)."""
+        ni = library.openni2()
+        stream = self.streams.get(sensor) or self.idle.get(sensor)
+        if stream is None or not stream.is_property_supported(ni.c_api.ONI_STREAM_PROPERTY_MIRRORING):
+            return False
+        return bool(stream.get_mirroring_enabled())
 
     def _fov(self, stream, sensor: str) -> tuple[float, float]:
         try:
@@ -291,7 +308,7 @@ class Sensor:
                 continue
             vf = stream.read_frame()
             try:
-                out.append(Frame(sensor, copy_frame(vf, sensor), int(vf.timestamp), int(vf.frameIndex),
+                out.append(Frame(sensor, copy_frame(vf, sensor, flip=self.mirror[sensor]), int(vf.timestamp), int(vf.frameIndex),
                                  self.intrinsics[sensor]))
             finally:
                 vf.close()
@@ -315,12 +332,13 @@ class Sensor:
             # A stream's driver thread may still be producing its last frame (the Dummy driver does
             # not join it on stop): destroying the stream under it crashes the process later.
             time.sleep(STOP_GRACE)
-        for stream in self.streams.values():
+        for stream in [*self.streams.values(), *self.idle.values()]:
             try:
                 stream.close()
             except Exception:
                 pass
         self.streams.clear()
+        self.idle.clear()
         if self.device is not None:
             try:
                 self.device.close()

@@ -79,6 +79,7 @@ class OniStream:
     codec: str
     frames: int
     node_added: Record
+    timestamps_us: tuple[int, int] | None  # (min, max) recorded in NODE_ADDED, if the file has them
     properties: dict[str, bytes] = field(default_factory=dict)
     data_records: int = 0
 
@@ -160,9 +161,12 @@ def inspect(path: str | Path) -> OniInfo:
             if rec.type in NODE_ADDED_TYPES:
                 name, p = _read_string(fields, RECORD_HEADER.size)
                 node_type, codec, frames = struct.unpack_from("<I4sI", fields, p)
+                span = None
+                if rec.type != NODE_ADDED_1_0_0_4 and len(fields) >= p + 28:
+                    span = struct.unpack_from("<QQ", fields, p + 12)
                 if node_type in STREAM_NODE_TYPES:
                     streams[rec.node] = OniStream(rec.node, name, STREAM_NODE_TYPES[node_type],
-                                                  codec.decode("latin-1"), frames, rec)
+                                                  codec.decode("latin-1"), frames, rec, span)
             elif rec.type in PROPERTY_TYPES and rec.node in streams:
                 name, p = _read_string(fields, RECORD_HEADER.size)
                 (n,) = struct.unpack_from("<I", fields, p)
