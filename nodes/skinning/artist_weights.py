@@ -94,10 +94,37 @@ def _accessor(doc: dict, buffers: list[bytes], index: int) -> np.ndarray:
     return data
 
 
+def _node_world_matrices(doc: dict) -> np.ndarray:
+    """(N,4,4) world matrix of every glTF node in its rest (file) pose: matrix or T·R·S (§3.5.2)."""
+    from scipy.spatial.transform import Rotation
+    nodes = doc["nodes"]
+    local = np.tile(np.eye(4), (len(nodes), 1, 1))
+    for i, n in enumerate(nodes):
+        if "matrix" in n:
+            local[i] = np.asarray(n["matrix"], dtype=np.float64).reshape(4, 4).T   # column-major
+        else:
+            local[i, :3, :3] = (Rotation.from_quat(n.get("rotation", [0, 0, 0, 1])).as_matrix()
+                                * np.asarray(n.get("scale", [1, 1, 1]), dtype=np.float64))
+            local[i, :3, 3] = n.get("translation", [0, 0, 0])
+    parent = {c: i for i, n in enumerate(nodes) for c in n.get("children", [])}
+    world = np.full_like(local, np.nan)
+
+    def resolve(i):
+        if np.isnan(world[i, 0, 0]):
+            world[i] = local[i] if i not in parent else resolve(parent[i]) @ local[i]
+        return world[i]
+
+    for i in range(len(nodes)):
+        resolve(i)
+    return world
+
+
 def read_gltf_skin(path: str | Path, mesh: int = 0) -> dict:
     """A skinned glTF mesh: ``{"vertices" (V,3), "faces" (F,3), "joint_names" [J],
-    "weights" (V,J) sparse}`` — primitives concatenated in file order, positions in the mesh's
-    own (node-local) coordinates, joints in the order of the skin that uses the mesh."""
+    "weights" (V,J) sparse}`` — primitives concatenated in file order, joints in the order of the
+    skin that uses the mesh. Vertices are in the scene's world frame in the bind pose: each is
+    taken through ``world(joint) · inverseBind(joint)`` of its dominant joint (glTF §3.7.3.3: a
+    skinned mesh's own node transform is ignored)."""
     path = Path(path)
     try:
         doc, buffers = _load_gltf(path)
@@ -124,7 +151,15 @@ def read_gltf_skin(path: str | Path, mesh: int = 0) -> dict:
         raise UserError(f"{path}: expected a glTF 2.0 file with a skinned mesh ({type(e).__name__}: {e})") from None
     W = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(base, len(joint_names))).tocsr()
-    return {"vertices": np.concatenate(verts), "faces": np.concatenate(faces),
+    P = np.concatenate(verts)
+    if "inverseBindMatrices" in skin:
+        ibm = _accessor(doc, buffers, skin["inverseBindMatrices"]).reshape(-1, 4, 4).transpose(0, 2, 1)
+    else:
+        ibm = np.tile(np.eye(4), (len(joint_names), 1, 1))
+    bind = _node_world_matrices(doc)[skin["joints"]] @ ibm                     # (J,4,4)
+    dominant = np.asarray(W.argmax(axis=1)).ravel()
+    P = np.einsum("vij,vj->vi", bind[dominant, :3, :3], P) + bind[dominant, :3, 3]
+    return {"vertices": P, "faces": np.concatenate(faces),
             "joint_names": joint_names, "weights": W}
 
 

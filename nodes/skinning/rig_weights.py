@@ -1,0 +1,133 @@
+"""Bone weights for a rig: the glue between ``nodes.rig.Rig`` and the array functions.
+
+* the rest mesh: ``rig.mesh_path`` — OBJ (vertex order kept, as the artist weights index it) or a
+  skinned glTF (bind-pose world positions, :func:`~nodes.skinning.artist_weights.read_gltf_skin`);
+* the bones: one segment per joint, head → tail (``rig.rest_positions``, ``rig.rest_tails``);
+* ``method="heat"``: :func:`~nodes.skinning.bone_heat.bone_heat_weights`;
+  ``method="artist"``: the rig's ``artist_weights`` summed onto its joints through
+  ``artist_bones`` (glTF joints named like the rig's joints map to themselves);
+* cached next to the rig as ``<rig dir>/weights.<method>.npz``, keyed by a hash of mesh, bones and
+  method (:mod:`~nodes.skinning.weight_cache`): the second launch reads it in milliseconds.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from nodes.runtime.errors import UserError
+
+from . import bone_heat
+from .artist_weights import coarsen_weights, read_gltf_skin, read_mhw
+from .bone_heat import bone_heat_weights, top_influences
+from .weight_cache import load_weights, save_weights, weights_key
+
+__all__ = ["SkinWeights", "load_mesh", "rig_weights", "cache_path"]
+
+log = logging.getLogger(__name__)
+METHODS = ("heat", "artist")
+INFLUENCES = 4
+
+
+@dataclass
+class SkinWeights:
+    vertices: np.ndarray      # (V,3) float64 rest mesh, metres, character frame
+    faces: np.ndarray         # (F,3) int64
+    indices: np.ndarray       # (V,4) int32 joint indices, dominant first
+    weights: np.ndarray       # (V,4) float32, rows sum to 1
+    dense: np.ndarray         # (V,J) float32 before keeping the 4 largest
+    cache: Path | None        # the file read or written, None if caching was off or failed
+    from_cache: bool
+
+
+def load_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """(V,3) float64 vertices and (F,3) int64 triangles of an OBJ/PLY/STL/OFF or skinned glTF."""
+    path = Path(path)
+    if path.suffix.lower() in (".glb", ".gltf"):
+        g = read_gltf_skin(path)
+        return g["vertices"], g["faces"]
+    import trimesh
+    try:
+        m = trimesh.load(path, process=False, maintain_order=True, force="mesh")
+    except Exception as e:   # trimesh raises many types for a bad file
+        raise UserError(f"{path}: expected a triangle mesh ({type(e).__name__}: {e})") from None
+    if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
+        raise UserError(f"{path}: expected a triangle mesh with faces")
+    return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
+
+
+def cache_path(rig, method: str) -> Path:
+    return Path(rig.path).parent / f"weights.{method}.npz"
+
+
+def _artist_dense(rig, n_vertices: int) -> np.ndarray:
+    if rig.artist_weights is None:
+        raise UserError(f"{rig.path}: field 'artist_weights': expected a file (weights=artist needs one)")
+    joint_of = {b: rig.index(j) for j, bones in rig.artist_bones.items() for b in bones}
+    if rig.artist_weights_format == "mhw":
+        names, W = read_mhw(rig.artist_weights, n_vertices)
+        parents = _mhskel_parents(rig.artist_weights)
+    elif rig.artist_weights_format == "gltf":
+        g = read_gltf_skin(rig.artist_weights)
+        names, W, parents = g["joint_names"], g["weights"], {}
+        if W.shape[0] != n_vertices:
+            raise UserError(f"{rig.artist_weights}: expected {n_vertices} skinned vertices like the rig's mesh, got {W.shape[0]}")
+        joint_of = {**{n: rig.index(n) for n in names if n in rig.joint_names}, **joint_of}
+    else:
+        raise UserError(f"{rig.path}: field 'artist_weights.format': expected mhw or gltf")
+    return coarsen_weights(W, names, parents, joint_of, rig.n_joints, default_joint=rig.root)
+
+
+def _mhskel_parents(mhw_path: Path) -> dict[str, str | None]:
+    """Bone hierarchy from a ``.mhskel`` next to the weights, so unlisted bones follow their
+    nearest listed ancestor; empty if there is none (unlisted bones then go to the root)."""
+    for candidate in sorted(Path(mhw_path).parent.glob("*.mhskel")):
+        try:
+            return {b: v.get("parent") for b, v in json.loads(candidate.read_text())["bones"].items()}
+        except (OSError, ValueError, KeyError, AttributeError):
+            continue
+    return {}
+
+
+def rig_weights(rig, method: str = "heat", *, use_cache: bool = True, force: bool = False,
+                progress: Callable[[str], None] | None = None) -> SkinWeights:
+    """Bone weights of ``rig``'s mesh, from the cache when it is current."""
+    if method not in METHODS:
+        raise UserError(f"weights: expected one of {', '.join(METHODS)}, got {method!r}")
+    if rig.mesh_path is None:
+        raise UserError(f"{rig.path}: field 'mesh': expected a mesh file to skin")
+    V, F = load_mesh(rig.mesh_path)
+    if F.size and (F.min() < 0 or F.max() >= len(V)):
+        raise UserError(f"{rig.mesh_path}: faces: expected vertex indices in [0, {len(V)})")
+    heads = np.asarray(rig.rest_positions, dtype=np.float64)
+    tails = np.asarray(rig.rest_tails, dtype=np.float64)
+    constants = (bone_heat.HEAT_CONSTANT, bone_heat.TIE_TOLERANCE, bone_heat.WEIGHT_THRESHOLD, INFLUENCES)
+    artist_stamp = ""
+    if method == "artist" and rig.artist_weights is not None:
+        artist_stamp = weights_key(Path(rig.artist_weights).read_bytes(), sorted(rig.artist_bones.items()))
+    key = weights_key(V, F, heads, tails, list(rig.joint_names), method, constants, artist_stamp)
+    path = cache_path(rig, method)
+    if use_cache and not force:
+        cached = load_weights(path, key)
+        if cached is not None:
+            return SkinWeights(V, F, cached["indices"], cached["weights"], cached["dense"], path, True)
+    if method == "heat":
+        try:
+            dense = bone_heat_weights(V, F, heads, tails, n_bones=rig.n_joints, progress=progress)
+        except ValueError as e:
+            raise UserError(f"{rig.mesh_path}: {e}") from None
+    else:
+        dense = _artist_dense(rig, len(V))
+    idx, w = top_influences(dense, INFLUENCES)
+    written = None
+    if use_cache:
+        try:
+            written = save_weights(path, key, idx, w, dense)
+        except OSError as e:
+            log.warning("could not cache weights at %s: %s", path, e)
+    return SkinWeights(V, F, idx, w, dense.astype(np.float32), written, False)
