@@ -155,8 +155,9 @@ class Sensor:
     """
 
     def __init__(self, target: Target, color: bool = False, mode: tuple[int, int, int] | None = None,
-                 rate: float = 1.0, loop: bool = False, log=None) -> None:
+                 rate: float = 1.0, loop: bool = False, fov: tuple[float, float] | None = None, log=None) -> None:
         self.target, self.want_color, self.mode, self.rate, self.loop = target, color, mode, rate, loop
+        self.fov_override = fov  # radians, used when the device reports no field of view
         self.log = log
         self.device = None
         self.streams: dict[str, object] = {}  # started: read() reads them
@@ -266,10 +267,13 @@ class Sensor:
                 return h, v
         except Exception:
             pass
+        if self.fov_override:
+            return self.fov_override
         self.fov_assumed = True
         if self.log:
-            self.log.warning("%s: %s stream reports no field of view; assuming the PS1080 nominal %.1f°×%.1f°",
-                             self.target.label, sensor, *map(math.degrees, NOMINAL_FOV))
+            self.log.warning("%s: %s stream reports no field of view; assuming the PS1080 nominal %.1f°×%.1f° "
+                             "(set parameter 'fov' to the sensor's)", self.target.label, sensor,
+                             *map(math.degrees, NOMINAL_FOV))
         return NOMINAL_FOV
 
     def _set_mode(self, stream, sensor: str) -> None:
@@ -349,15 +353,18 @@ class Sensor:
 
 class StampClock:
     """Maps a device clock (µs since the device started, or since a recording began) to Unix time:
-    anchored at the first frame, re-anchored when the device clock jumps backwards (a reconnect,
-    a looped recording)."""
+    anchored at the first frame, re-anchored when the device clock jumps back by more than
+    ``jump`` seconds (a reconnect, a looped recording). Depth and colour share one clock, so their
+    small ordering differences do not re-anchor it."""
 
-    def __init__(self) -> None:
+    def __init__(self, jump: float = 1.0) -> None:
         self._offset: float | None = None
         self._last = -1
+        self._jump_us = jump * 1e6
 
     def stamp(self, timestamp_us: int) -> float:
-        if self._offset is None or timestamp_us < self._last:
+        if self._offset is None or timestamp_us < self._last - self._jump_us:
             self._offset = time.time() - timestamp_us * 1e-6
-        self._last = timestamp_us
+            self._last = timestamp_us
+        self._last = max(self._last, timestamp_us)
         return self._offset + timestamp_us * 1e-6
