@@ -1,0 +1,78 @@
+"""Missing and low-confidence sensor joints: hold or predict them, and say so.
+
+A joint is *invalid* when its position is not finite, absurdly far (> ``max_range`` m) or the
+whole frame is zeros (a tracker's "lost" frame); it is *low-confidence* below ``min_confidence``.
+Policy for both: ``predict`` — constant velocity from the last good values for at most
+``predict_s`` seconds, then hold; ``hold`` — the last good value; ``use`` (low confidence only) —
+keep the sensor's value (NiTE already predicts joints it reports at confidence 0). Flags per
+sensor point use ``messages.FLAG_*``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import messages as msg
+
+POLICIES = ("predict", "hold", "use")
+
+
+class InputGuard:
+    def __init__(self, n: int = 15, min_confidence: float = 0.5, policy: str = "predict",
+                 predict_s: float = 0.25, max_range: float = 20.0):
+        if policy not in POLICIES:
+            raise ValueError(f"policy: expected one of {POLICIES}, got {policy!r}")
+        self.min_confidence, self.policy = min_confidence, policy
+        self.predict_s, self.max_range = predict_s, max_range
+        self.last = np.full((n, 3), np.nan)
+        self.velocity = np.zeros((n, 3))
+        self.age = np.full(n, np.inf)        # seconds since the last good value
+
+    def reset(self) -> None:
+        self.last[:] = np.nan
+        self.velocity[:] = 0.0
+        self.age[:] = np.inf
+
+    def __call__(self, positions: np.ndarray, confidence: np.ndarray | None, dt: float
+                 ) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Returns (positions (n, 3) all finite where possible, flags (n,) uint8, usable) —
+        ``usable`` is False when some joint has never had a good value."""
+        P = np.asarray(positions, dtype=np.float64)
+        finite = np.isfinite(P).all(axis=1)
+        with np.errstate(invalid="ignore"):
+            near = np.where(finite, np.abs(P).max(axis=1), np.inf) < self.max_range
+        valid = finite & near
+        if not np.any(P[valid]):                      # an all-zero frame: nothing is real
+            valid[:] = False
+        flags = np.zeros(len(P), dtype=np.uint8)
+        flags[~valid] |= msg.FLAG_INVALID_INPUT
+        good = valid.copy()
+        if confidence is not None:
+            conf = np.asarray(confidence, dtype=np.float64)
+            low = ~(conf >= self.min_confidence)      # NaN confidence counts as low
+            flags[valid & low] |= msg.FLAG_LOW_CONFIDENCE
+            if self.policy != "use":
+                good &= ~low
+        dt = dt if dt > 0 else 1.0 / 30.0
+        out = P.copy()
+        fresh = good & (self.age <= 2.5 * dt)         # consecutive good values: update velocity
+        self.velocity[fresh] = 0.5 * self.velocity[fresh] + 0.5 * (P[fresh] - self.last[fresh]) / np.maximum(
+            self.age[fresh], 1e-6)[:, None]
+        self.velocity[good & ~fresh] = 0.0
+        self.last[good] = P[good]
+        self.age[good] = 0.0
+        bad = ~good
+        if bad.any():
+            self.age[bad] += dt
+            known = bad & np.isfinite(self.last).all(axis=1)
+            horizon = np.minimum(self.age, self.predict_s)
+            if self.policy == "predict":
+                out[known] = self.last[known] + self.velocity[known] * horizon[known, None]
+                flags[known & (self.age <= self.predict_s)] |= msg.FLAG_PREDICTED
+                flags[known & (self.age > self.predict_s)] |= msg.FLAG_HELD
+            else:
+                out[known] = self.last[known]
+                flags[known] |= msg.FLAG_HELD
+            if not known[bad].all():
+                return out, flags, False
+        return out, flags, True

@@ -1,0 +1,219 @@
+"""The retarget pipeline for one performer → one rig, frame by frame (paper §2.1 and its fixes).
+
+Per frame: guard the input (missing / low-confidence joints held or predicted, flagged) → add
+PELVIS → turn the points into the character frame → push hands out of the torso → solve global
+bone rotations (``absolute`` or ``paper``) → local rotations, joint-limit cones → forward
+kinematics → root translation (performer's pelvis motion scaled by the leg-length ratio, height
+above the ankle level of the floor) → foot-contact fix. Output: a Pose's fields.
+
+``Retargeter.step`` is the whole thing; :func:`retarget_sequence` runs it over an array of frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+import messages as msg
+from messages.joint_sets import J as NITE
+from nodes.forward_kinematics import global_rotations_positions
+from nodes.rig import Rig
+
+from .constraints import TORSO_DEPTH, TORSO_LATERAL, apply_joint_limits, push_hands_out_of_torso
+from .foot_contact import FootContact
+from .input_guard import InputGuard
+from .plan import PELVIS, build_plan
+from .solve import SolverState, solve_absolute, solve_paper
+
+METHODS = ("absolute", "paper")
+_FEET = (NITE["L_FOOT"], NITE["R_FOOT"])
+_LEG_FROM = np.array([NITE["L_HIP"], NITE["L_KNEE"], NITE["R_HIP"], NITE["R_KNEE"]])
+_LEG_TO = np.array([NITE["L_KNEE"], NITE["L_FOOT"], NITE["R_KNEE"], NITE["R_FOOT"]])
+
+
+@dataclass
+class RetargetResult:
+    rotations: np.ndarray          # (J, 4) float32 local, w x y z
+    root_translation: np.ndarray   # (3,) float32
+    joint_flags: np.ndarray        # (J,) uint8 FLAG_*
+    flags: int
+    global_rotations: np.ndarray   # (J, 3, 3) float64
+    positions: np.ndarray          # (J, 3) float64 joint heads, character frame (incl. translation)
+    points: np.ndarray             # (16, 3) sensor points used, character frame (rotation only)
+    contact: np.ndarray            # (2,) bool feet planted
+    hands_pushed: np.ndarray       # (2,) bool
+
+    def to_message(self, rig_name: str, stamp: float) -> msg.Pose:
+        return msg.Pose(rig=rig_name, rotations=self.rotations, root_translation=self.root_translation,
+                        joint_flags=self.joint_flags, flags=int(self.flags), stamp=stamp)
+
+
+class Retargeter:
+    """Stateful per-frame retarget of NiTE-15 joint positions (camera frame, metres) onto a rig."""
+
+    def __init__(self, rig: Rig, method: str = "absolute", *, camera_up=(0.0, 1.0, 0.0),
+                 contact_fix: bool = True, hand_constraint: bool = True, joint_limits: bool = True,
+                 min_confidence: float = 0.5, low_confidence: str = "predict",
+                 floor_height: float | None = None, ankle_height: float = 0.08,
+                 torso_lateral: float = TORSO_LATERAL, torso_depth: float = TORSO_DEPTH):
+        if method not in METHODS:
+            raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
+        self.rig, self.method = rig, method
+        self.plan = build_plan(rig, camera_up, limits=joint_limits)
+        self.up_cam = np.asarray(camera_up, dtype=np.float64) / np.linalg.norm(camera_up)
+        self.contact_fix, self.hand_constraint = contact_fix, hand_constraint
+        self.floor_height, self.ankle_height = floor_height, ankle_height
+        self.torso = (torso_lateral, torso_depth)
+        self.guard = InputGuard(15, min_confidence, low_confidence)
+        self.state = SolverState(self.plan)
+        self.contact = FootContact()
+        up = rig.up
+        self.horizontal = np.eye(3) - np.outer(up, up)
+        self.pelvis_rest_h = self.horizontal @ self.plan.pelvis_rest
+        self.pelvis_offset_rest = self.plan.pelvis_rest - rig.rest_positions[self.plan.root]
+        parents = rig.parents
+        self._parents_safe = np.where(parents < 0, 0, parents)
+        self._is_root = parents < 0
+        J = rig.n_joints
+        self._deps = np.zeros((J, 16), dtype=bool)
+        for j, pts in self.plan.sensor_of_joint.items():
+            self._deps[j, list(pts)] = True
+        self._feet_joints = [f[2] for f in self.plan.foot_landmarks]
+        self._hand_joints = [j for j in range(J) if self._deps[j, NITE["L_HAND"]] or self._deps[j, NITE["R_HAND"]]]
+        self.reset()
+
+    def reset(self) -> None:
+        self.guard.reset()
+        self.state.reset()
+        self.contact.reset()
+        self._last_stamp = None
+        self._last_quat = None
+        self._last_result: RetargetResult | None = None
+        self._pelvis0 = None
+        self._leg = None
+        self._ankle_hist = np.full(240, np.nan)
+        self._ankle_n = 0
+
+    # ----------------------------------------------------------------------------------------
+    def step(self, positions: np.ndarray, confidence: np.ndarray | None = None,
+             stamp: float | None = None) -> RetargetResult:
+        dt = 1.0 / 30.0
+        if stamp is not None and np.isfinite(stamp):
+            if self._last_stamp is not None:
+                if stamp < self._last_stamp:          # time went backwards: a new take
+                    self.reset()
+                elif stamp > self._last_stamp:
+                    dt = stamp - self._last_stamp
+            self._last_stamp = stamp
+        self._dt = dt
+        P15, pflags, usable = self.guard(positions, confidence, dt)
+        if not usable:
+            return self._held(pflags)
+        plan = self.plan
+        P = np.empty((16, 3))
+        P[:15] = P15
+        P[PELVIS] = 0.5 * (P15[NITE["L_HIP"]] + P15[NITE["R_HIP"]])
+        flags16 = np.empty(16, dtype=np.uint8)
+        flags16[:15] = pflags
+        flags16[PELVIS] = pflags[NITE["L_HIP"]] | pflags[NITE["R_HIP"]]
+        Pc = P @ plan.C.T
+        pushed = np.zeros(2, dtype=bool)
+        if self.hand_constraint:
+            Pc, pushed = push_hands_out_of_torso(Pc, *self.torso)
+            flags16[NITE["L_HAND"]] |= msg.FLAG_CONSTRAINED * pushed[0]
+            flags16[NITE["R_HAND"]] |= msg.FLAG_CONSTRAINED * pushed[1]
+
+        solve = solve_absolute if self.method == "absolute" else solve_paper
+        G, _ = solve(plan, Pc, self.state)
+        L = np.swapaxes(G[self._parents_safe], -1, -2) @ G
+        L[self._is_root] = G[self._is_root]
+        constrained = apply_joint_limits(L, plan.limits) if plan.limits else []
+        G, pos = global_rotations_positions(plan.parents, self.rig.rest_positions, local_matrices=L)
+
+        translation, contact = self._root_translation(P, G, pos)
+        pos += translation
+
+        quat = Rotation.from_matrix(L).as_quat(scalar_first=True)
+        if self._last_quat is not None:               # keep quaternion signs continuous
+            flip = (quat * self._last_quat).sum(axis=1) < 0
+            quat[flip] *= -1.0
+        self._last_quat = quat
+        jflags = np.bitwise_or.reduce(np.where(self._deps, flags16[None, :], 0), axis=1).astype(np.uint8)
+        if constrained:
+            jflags[constrained] |= msg.FLAG_CONSTRAINED
+        if contact.any():
+            for k in np.flatnonzero(contact):
+                jflags[self._feet_joints[k]] |= msg.FLAG_CONTACT
+        frame_flags = int(np.bitwise_or.reduce(flags16)) | (msg.FLAG_CONSTRAINED if constrained else 0)
+        result = RetargetResult(
+            rotations=quat.astype(np.float32), root_translation=translation.astype(np.float32),
+            joint_flags=jflags, flags=frame_flags, global_rotations=G, positions=pos, points=Pc,
+            contact=contact.copy(), hands_pushed=pushed)
+        self._last_result = result
+        return result
+
+    def _held(self, pflags: np.ndarray) -> RetargetResult:
+        """No usable input: repeat the last pose (or the rest pose), flagged as held."""
+        J = self.rig.n_joints
+        last = self._last_result
+        flag = msg.FLAG_HELD | msg.FLAG_INVALID_INPUT
+        if last is None:
+            G = np.tile(np.eye(3), (J, 1, 1))
+            return RetargetResult(
+                rotations=np.tile(np.array([1, 0, 0, 0], np.float32), (J, 1)),
+                root_translation=np.zeros(3, np.float32), joint_flags=np.full(J, flag, np.uint8),
+                flags=flag, global_rotations=G, positions=self.rig.rest_positions.copy(),
+                points=np.full((16, 3), np.nan), contact=np.zeros(2, bool), hands_pushed=np.zeros(2, bool))
+        return RetargetResult(
+            rotations=last.rotations.copy(), root_translation=last.root_translation.copy(),
+            joint_flags=(last.joint_flags | flag).astype(np.uint8), flags=last.flags | flag,
+            global_rotations=last.global_rotations, positions=last.positions, points=last.points,
+            contact=last.contact, hands_pushed=last.hands_pushed)
+
+    # ----------------------------------------------------------------------------------------
+    def _root_translation(self, P: np.ndarray, G: np.ndarray, pos: np.ndarray):
+        """Root translation (character frame) and the feet-contact mask."""
+        plan, up_c, up = self.plan, self.up_cam, self.rig.up
+        seg = P[_LEG_TO] - P[_LEG_FROM]
+        leg = 0.5 * np.sqrt((seg * seg).sum(axis=1)).sum()
+        self._leg = leg if self._leg is None else 0.98 * self._leg + 0.02 * leg
+        k = plan.leg_length / max(self._leg, 1e-3)
+        feet_h = P[list(_FEET)] @ up_c
+        if self.floor_height is not None:
+            ankle_level = self.floor_height + self.ankle_height
+        else:
+            self._ankle_hist[self._ankle_n % len(self._ankle_hist)] = feet_h.min()
+            self._ankle_n += 1
+            hist = self._ankle_hist[: min(self._ankle_n, len(self._ankle_hist))]
+            q = max(int(0.1 * (len(hist) - 1)), 0)
+            ankle_level = float(np.partition(hist, q)[q])
+        pelvis = P[PELVIS]
+        if self._pelvis0 is None:
+            self._pelvis0 = pelvis.copy()
+        delta = self.horizontal @ (plan.C @ (pelvis - self._pelvis0))
+        height = pelvis @ up_c - ankle_level
+        target = (self.pelvis_rest_h + k * delta + (plan.ankle_rest_height + k * height) * up
+                  + self.contact.offset)
+        pelvis_fk = pos[plan.root] + G[plan.root] @ self.pelvis_offset_rest
+        translation = target - pelvis_fk
+        if not self.contact_fix:
+            return translation, np.zeros(2, dtype=bool)
+        before = self.contact.planted.copy()
+        feet_cam_h = P[list(_FEET)] - np.outer(feet_h, up_c)
+        planted = self.contact.detect(feet_h - ankle_level, feet_cam_h, self._dt)
+        feet_char = np.array([pos[c] + G[c] @ (p - self.rig.rest_positions[c])
+                              for c, p, _ in plan.foot_landmarks]) + translation
+        translation = translation + self.contact.correct(feet_char, self.horizontal, planted & ~before)
+        return translation, planted
+
+
+def retarget_sequence(rig: Rig, positions: np.ndarray, stamps: np.ndarray | None = None,
+                      confidence: np.ndarray | None = None, **options) -> list[RetargetResult]:
+    """Retarget (T, 15, 3) camera-frame positions; ``options`` as for :class:`Retargeter`."""
+    rt = Retargeter(rig, **options)
+    T = len(positions)
+    stamps = np.arange(T) / 30.0 if stamps is None else stamps
+    return [rt.step(positions[t], None if confidence is None else confidence[t], float(stamps[t]))
+            for t in range(T)]

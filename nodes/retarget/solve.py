@@ -1,0 +1,184 @@
+"""Global bone rotations from sensor points: the drift-free ``absolute`` method and the paper's.
+
+Input: the 16 sensor points (NiTE-15 + PELVIS) already turned into the character frame.
+Output: (J, 3, 3) global rotations ``G`` of every rig joint (rest = identity), such that each
+driven bone's from→to landmark direction on the character equals the sensor's.
+
+* :func:`solve_absolute` — per frame, path independent (ALGORITHMS.md §1 (b)): the root from the
+  pelvis frame, the chest from TORSO→NECK and the shoulder line, each limb from its bend plane
+  (upper bone) and a hinge about the same normal (lower bone); when a limb is nearly straight
+  (bend < 22°) the bend normal is blended towards the last trusted twist, which itself starts as
+  the parent's swing frame — so no NaN and no flip. Spine, neck and clavicles swing minimally
+  from their parent.
+* :func:`solve_paper` — Ma, Xu & Liu §2.1, eq. 1–2: each bone's rotation is the previous frame's
+  multiplied by the minimal rotation from the previous bone direction to the current one
+  (``R_t = ΔR(a_{t-1} → a_t) · R_{t-1}``), starting from the minimal rotation out of the rest
+  direction. It is the reference to compare against; it drifts in twist (path dependent).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from messages.joint_sets import J as NITE
+
+from .plan import BEND_HIGH_DEG, BEND_LOW_DEG, PELVIS, Plan
+from .rotations import cross, dot, frame, min_rotation, unit
+
+_LOW, _HIGH = np.radians(BEND_LOW_DEG), np.radians(BEND_HIGH_DEG)
+# Root and chest frames: primary (R_HIP->L_HIP, TORSO->NECK), secondary (PELVIS->TORSO, shoulders).
+_PRIMARY_FROM = np.array([NITE["R_HIP"], NITE["TORSO"]])
+_PRIMARY_TO = np.array([NITE["L_HIP"], NITE["NECK"]])
+_SECONDARY_FROM = np.array([PELVIS, NITE["R_SHOULDER"]])
+_SECONDARY_TO = np.array([NITE["TORSO"], NITE["L_SHOULDER"]])
+
+
+class SolverState:
+    """What a solver remembers between frames (per limb twist; the paper's running rotations)."""
+
+    def __init__(self, plan: Plan):
+        self.twist = np.zeros(len(plan.limbs))        # trusted twist angle vs the swing frame
+        self.paper_G: np.ndarray | None = None        # (J, 3, 3) the paper's running rotations
+        self.paper_dirs: np.ndarray | None = None     # (J, 3) last bone directions
+        self._plan = plan
+        idx = lambda key: np.array([d[key] for d in plan.limbs])  # noqa: E731
+        self.la, self.lb, self.lc = idx("a"), idx("b"), idx("c")
+        self.lup, self.llo, self.lref = idx("upper"), idx("lower"), idx("ref")
+        self.r1 = np.array([d["r1"] for d in plan.limbs])
+        self.n0 = np.array([d["n0"] for d in plan.limbs])
+        self.F0uT = np.array([d["F0u"].T for d in plan.limbs])
+        self.F0lT = np.array([d["F0l"].T for d in plan.limbs])
+        self.stages = _swing_stages(plan)
+
+    def reset(self) -> None:
+        self.twist[:] = 0.0
+        self.paper_G = None
+        self.paper_dirs = None
+
+
+def _swing_stages(plan: Plan) -> list:
+    """Swing bones grouped so that each group's parents are solved before it, interleaved with
+    the followers (non-driven joints, which copy their parent's rotation)."""
+    done = {plan.root, plan.chest} | {d["upper"] for d in plan.limbs} | {d["lower"] for d in plan.limbs}
+    swings = list(plan.swings)
+    followers = list(plan.followers)
+    stages = []
+    while swings or followers:
+        fol = [(j, p) for j, p in followers if p in done]
+        while fol:                     # followers of followers resolve level by level
+            stages.append(("follow", np.array([j for j, _ in fol]), np.array([p for _, p in fol])))
+            done |= {j for j, _ in fol}
+            followers = [(j, p) for j, p in followers if j not in done]
+            fol = [(j, p) for j, p in followers if p in done]
+        ready = [d for d in swings if d["parent"] in done]
+        if not ready:
+            if swings or followers:
+                raise RuntimeError("rig plan: joints whose parents are never solved")
+            break
+        stages.append(("swing", _batch(ready)))
+        done |= {d["joint"] for d in ready}
+        swings = [d for d in swings if d["joint"] not in done]
+    return stages
+
+
+def _batch(group: list) -> dict:
+    return {k: np.array([d[k] for d in group]) for k in ("joint", "parent", "a", "b", "r_hat", "r_len", "o_rest")}
+
+
+def _swing_directions(G: np.ndarray, P: np.ndarray, s: dict) -> np.ndarray:
+    """Unit directions from each swing bone's pivot that put its 'to' landmark on the sensor ray
+    from its 'from' landmark (exact when the 'from' point is off the pivot, e.g. NECK→shoulder
+    from the clavicle's sternal end): solve |s·d - o| = |r| for the far root s."""
+    Gp = G[s["parent"]]
+    o = (Gp @ s["o_rest"][..., None])[..., 0]       # from-landmark -> pivot, current
+    d, _ = unit(P[s["b"]] - P[s["a"]])
+    do = dot(d, o)
+    disc = np.maximum(do * do - dot(o, o) + s["r_len"] ** 2, 0.0)
+    q = (do + np.sqrt(disc))[:, None] * d
+    return unit(q - o)[0]
+
+
+def _follow_and_swing(G: np.ndarray, P: np.ndarray, state: SolverState) -> None:
+    for kind, *data in state.stages:
+        if kind == "follow":
+            G[data[0]] = G[data[1]]
+            continue
+        s = data[0]
+        u = _swing_directions(G, P, s)
+        Gp = G[s["parent"]]
+        local_dir = np.einsum("nji,nj->ni", Gp, u)
+        G[s["joint"]] = Gp @ min_rotation(s["r_hat"], local_dir)
+
+
+def solve_absolute(plan: Plan, P: np.ndarray, state: SolverState) -> tuple[np.ndarray, np.ndarray]:
+    """(J, 3, 3) global rotations, and the (4,) bend angles of the limbs (radians)."""
+    G = np.empty((plan.n_joints, 3, 3))
+    F, _ = frame(P[_PRIMARY_TO] - P[_PRIMARY_FROM], P[_SECONDARY_TO] - P[_SECONDARY_FROM])
+    G[plan.root] = F[0] @ plan.root_F0.T
+    G[plan.chest] = F[1] @ plan.chest_F0.T
+
+    d1, _ = unit(P[state.lb] - P[state.la])
+    d2, _ = unit(P[state.lc] - P[state.lb])
+    Pref = G[state.lref]
+    r1w = np.einsum("nij,nj->ni", Pref, state.r1)
+    n_ref = np.einsum("nij,nj->ni", min_rotation(r1w, d1) @ Pref, state.n0)
+    n_meas, sin_b = unit(cross(d1, d2))
+    bend = np.arctan2(sin_b, dot(d1, d2))
+    phi_meas = np.arctan2(dot(cross(n_ref, n_meas), d1),
+                          dot(n_ref, n_meas))
+    t = np.clip((bend - _LOW) / (_HIGH - _LOW), 0.0, 1.0)
+    w = t * t * (3.0 - 2.0 * t)
+    delta = np.angle(np.exp(1j * (phi_meas - state.twist)))
+    phi = state.twist + w * delta
+    state.twist = np.angle(np.exp(1j * phi))
+    n_used = np.cos(phi)[:, None] * n_ref + np.sin(phi)[:, None] * cross(d1, n_ref)
+    Fu, _ = frame(d1, n_used)
+    Fl, _ = frame(d2, n_used)
+    G[state.lup] = Fu @ state.F0uT
+    G[state.llo] = Fl @ state.F0lT
+    _follow_and_swing(G, P, state)
+    return G, bend
+
+
+def _paper_update(G: np.ndarray, state: SolverState, joints: np.ndarray, dirs: np.ndarray,
+                  rest_dirs: np.ndarray) -> None:
+    """Eq. 2: G_t = ΔR(a_{t-1} → a_t) · G_{t-1}; on the first frame ΔR from the rest direction."""
+    if state.paper_dirs is None:
+        G[joints] = min_rotation(rest_dirs, dirs)
+    else:
+        G[joints] = min_rotation(state.paper_dirs[joints], dirs) @ state.paper_G[joints]
+
+
+def solve_paper(plan: Plan, P: np.ndarray, state: SolverState) -> tuple[np.ndarray, np.ndarray]:
+    """(J, 3, 3) global rotations by the paper's incremental minimal rotations, and bend angles."""
+    J = plan.n_joints
+    G = np.empty((J, 3, 3))
+    dirs = np.empty((J, 3))
+    lm = plan.rig.landmarks
+    hip = unit(P[NITE["L_HIP"]] - P[NITE["R_HIP"]])[0]
+    neck = unit(P[NITE["NECK"]] - P[NITE["TORSO"]])[0]
+    d1, _ = unit(P[state.lb] - P[state.la])
+    d2, _ = unit(P[state.lc] - P[state.lb])
+    joints = np.concatenate([[plan.root, plan.chest], state.lup, state.llo])
+    cur = np.concatenate([hip[None], neck[None], d1, d2])
+    rest = np.concatenate([
+        unit(lm["L_HIP"].position - lm["R_HIP"].position)[0][None],
+        unit(lm["NECK"].position - plan.rig.rest_positions[plan.chest])[0][None],
+        state.r1, np.array([d["r2"] for d in plan.limbs])])
+    _paper_update(G, state, joints, cur, rest)
+    dirs[joints] = cur
+    # Swing bones: directions depend on the parent's (paper) rotation.
+    for stage in state.stages:
+        if stage[0] == "follow":
+            G[stage[1]] = G[stage[2]]
+            continue
+        s = stage[1]
+        u = _swing_directions(G, P, s)
+        _paper_update(G, state, s["joint"], u, s["r_hat"])
+        dirs[s["joint"]] = u
+    state.paper_G = G.copy()
+    if state.paper_dirs is None:
+        state.paper_dirs = np.zeros((J, 3))
+    state.paper_dirs[:] = dirs
+    bend = np.arctan2(np.linalg.norm(cross(d1, d2), axis=1), dot(d1, d2))
+    return G, bend
