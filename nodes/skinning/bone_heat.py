@@ -6,9 +6,11 @@ For each bone i, the weight field wᵢ over the surface solves the screened Pois
     (−Δ + H) wᵢ = H pᵢ
 
 where Δ is the area-normalised cotangent Laplacian (:mod:`nodes.skinning.laplacian`),
-``H_jj = k_j · c / d_j²`` with d_j the distance from vertex j to the nearest bone *visible* from
-it (:mod:`nodes.skinning.visibility`) and k_j the number of bones tied at that distance (within a
-relative ``tie_tol``), and ``pᵢ(j) = 1/k_j`` if bone i is one of them, else 0. Multiplying by the
+``H_jj = k_j · c / d_j²`` with d_j the distance from vertex j to its nearest bone and k_j the
+number of bones tied at that distance (within a relative ``tie_tol``) that are *visible* from it
+(:mod:`nodes.skinning.visibility`), and ``pᵢ(j) = 1/k_j`` if bone i is one of them, else 0. A
+vertex whose nearest bone is hidden gets H = 0 (no farther bone stands in: Blender's rule, and
+measurably closer to artists' weights than Pinocchio's nearest-*visible*-bone on fingers). Multiplying by the
 mass matrix M makes the system symmetric: ``(L + M H) wᵢ = M H pᵢ``. The matrix is the same for
 every bone: it is factored once (SuperLU, COLAMD ordering) and back-solved for all bones at once.
 
@@ -68,34 +70,16 @@ def point_segment_distances(P: np.ndarray, heads: np.ndarray, tails: np.ndarray)
 
 
 def _nearest_visible(V, bone_dist, bone_point, occluder, tie_tol, use_visibility):
-    """Per vertex: distance to the nearest visible bone (inf if none) and the (V,B) indicator of
-    the bones tied at that distance. Bones are tested in order of distance, in batched rounds:
-    round r tests the r-th nearest bone of every vertex still open."""
-    n, n_bones = bone_dist.shape
-    order = np.argsort(bone_dist, axis=1, kind="stable")
-    best = np.full(n, np.inf)
-    tied = np.zeros((n, n_bones), dtype=bool)
-    rows = np.arange(n)
-    open_ = np.ones(n, dtype=bool)
-    for r in range(n_bones):
-        idx = rows[open_]
-        if len(idx) == 0:
-            break
-        b = order[idx, r]
-        dist = bone_dist[idx, b]
-        # a vertex with a visible bone stays open only for bones tied with it
-        still = ~np.isfinite(best[idx]) | (dist <= best[idx] * (1 + tie_tol))
-        idx, b, dist = idx[still], b[still], dist[still]
-        if use_visibility is None:
-            clear = np.ones(len(idx), dtype=bool)
-        else:
-            clear = occluder.segments_clear(bone_point[idx, b], V[idx]) | ~use_visibility[idx]
-        hit_idx, hit_b, hit_d = idx[clear], b[clear], dist[clear]
-        first = ~np.isfinite(best[hit_idx])
-        best[hit_idx[first]] = hit_d[first]
-        tied[hit_idx, hit_b] = True
-        open_[:] = False
-        open_[idx] = True
+    """Per vertex: the distance to its nearest bone(s) if at least one of them is visible (else
+    inf), and the (V,B) indicator of the visible bones tied at that distance. A hidden nearest
+    bone is not replaced by a farther visible one (Blender's rule): the vertex then gets no
+    heat and takes its weights from diffusion, which keeps a finger from taking the forearm."""
+    nearest = bone_dist.min(1)
+    tied = bone_dist <= (nearest * (1 + tie_tol))[:, None]
+    if occluder is not None:
+        vi, bi = np.nonzero(tied & use_visibility[:, None])
+        tied[vi, bi] = occluder.segments_clear(bone_point[vi, bi], V[vi])
+    best = np.where(tied.any(1), nearest, np.inf)
     return best, tied
 
 
@@ -160,7 +144,7 @@ def bone_heat_weights(
     in_face = np.zeros(n, dtype=bool)
     in_face[Fw.ravel()] = True
     use_vis = in_face.copy()
-    best, tied = _nearest_visible(Vw, bone_dist, bone_point, occluder, tie_tol, use_vis if occluder else None)
+    best, tied = _nearest_visible(Vw, bone_dist, bone_point, occluder, tie_tol, use_vis)
     # pieces from which no bone is visible fall back to plain nearest bones
     blind = np.zeros(n_comp, dtype=bool)
     blind[np.unique(comp[in_face])] = True

@@ -6,8 +6,9 @@
 * ``method="heat"``: :func:`~nodes.skinning.bone_heat.bone_heat_weights`;
   ``method="artist"``: the rig's ``artist_weights`` summed onto its joints through
   ``artist_bones`` (glTF joints named like the rig's joints map to themselves);
-* cached next to the rig as ``<rig dir>/weights.<method>.npz``, keyed by a hash of mesh, bones and
-  method (:mod:`~nodes.skinning.weight_cache`): the second launch reads it in milliseconds.
+* cached next to the rig as ``<rig dir>/weights.<method>.npz``, keyed by a hash of mesh file, bones and
+  method and the source of the modules computing them (:mod:`~nodes.skinning.weight_cache`):
+  the second launch reads it in milliseconds, and an upgraded algorithm never reads stale weights.
 """
 
 from __future__ import annotations
@@ -61,6 +62,14 @@ def load_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
 
 
+def _code_stamp(method: str) -> str:
+    """The source of the modules that compute the weights: a new version misses the cache."""
+    here = Path(__file__).parent
+    names = (["bone_heat.py", "laplacian.py", "visibility.py", "mesh_cleanup.py"] if method == "heat"
+             else ["artist_weights.py"])
+    return weights_key(*[(here / n).read_bytes() for n in names])
+
+
 def cache_path(rig, method: str) -> Path:
     return Path(rig.path).parent / f"weights.{method}.npz"
 
@@ -101,21 +110,23 @@ def rig_weights(rig, method: str = "heat", *, use_cache: bool = True, force: boo
         raise UserError(f"weights: expected one of {', '.join(METHODS)}, got {method!r}")
     if rig.mesh_path is None:
         raise UserError(f"{rig.path}: field 'mesh': expected a mesh file to skin")
-    V, F = load_mesh(rig.mesh_path)
-    if F.size and (F.min() < 0 or F.max() >= len(V)):
-        raise UserError(f"{rig.mesh_path}: faces: expected vertex indices in [0, {len(V)})")
     heads = np.asarray(rig.rest_positions, dtype=np.float64)
     tails = np.asarray(rig.rest_tails, dtype=np.float64)
     constants = (bone_heat.HEAT_CONSTANT, bone_heat.TIE_TOLERANCE, bone_heat.WEIGHT_THRESHOLD, INFLUENCES)
     artist_stamp = ""
     if method == "artist" and rig.artist_weights is not None:
         artist_stamp = weights_key(Path(rig.artist_weights).read_bytes(), sorted(rig.artist_bones.items()))
-    key = weights_key(V, F, heads, tails, list(rig.joint_names), method, constants, artist_stamp)
+    # keyed by the mesh *file*, and the parsed mesh is cached too: a hit never parses the OBJ
+    key = weights_key(Path(rig.mesh_path).read_bytes(), heads, tails, list(rig.joint_names), method,
+                      constants, artist_stamp, _code_stamp(method))
     path = cache_path(rig, method)
     if use_cache and not force:
-        cached = load_weights(path, key)
-        if cached is not None:
-            return SkinWeights(V, F, cached["indices"], cached["weights"], cached["dense"], path, True)
+        c = load_weights(path, key)
+        if c is not None and {"vertices", "faces", "indices", "weights", "dense"} <= set(c):
+            return SkinWeights(c["vertices"], c["faces"], c["indices"], c["weights"], c["dense"], path, True)
+    V, F = load_mesh(rig.mesh_path)
+    if F.size and (F.min() < 0 or F.max() >= len(V)):
+        raise UserError(f"{rig.mesh_path}: faces: expected vertex indices in [0, {len(V)})")
     if method == "heat":
         try:
             dense = bone_heat_weights(V, F, heads, tails, n_bones=rig.n_joints, progress=progress)
@@ -127,7 +138,8 @@ def rig_weights(rig, method: str = "heat", *, use_cache: bool = True, force: boo
     written = None
     if use_cache:
         try:
-            written = save_weights(path, key, idx, w, dense)
+            written = save_weights(path, key, vertices=V, faces=F, indices=idx, weights=w,
+                                   dense=dense.astype(np.float32))
         except OSError as e:
             log.warning("could not cache weights at %s: %s", path, e)
     return SkinWeights(V, F, idx, w, dense.astype(np.float32), written, False)

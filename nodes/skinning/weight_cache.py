@@ -2,8 +2,9 @@
 
 The key is a SHA-256 over the rest mesh (vertices, faces), the bone segments and joint names,
 the method and its constants, and ``FORMAT``; any change to one of them misses the cache, so a
-stale file is never used. The file is a plain ``.npz`` (``key``, ``indices`` (V,4) int32,
-``weights`` (V,4) float32, ``dense`` (V,J) float32), written atomically.
+stale file is never used. The file is a plain ``.npz`` holding ``key`` and the named arrays
+given (e.g. ``indices`` (V,4) int32, ``weights`` (V,4) float32, ``dense`` (V,J) float32, and
+the parsed mesh), written atomically.
 """
 
 from __future__ import annotations
@@ -21,13 +22,15 @@ FORMAT = 1
 
 
 def weights_key(*parts) -> str:
-    """Hex digest over arrays (dtype, shape and bytes), strings and numbers, in order."""
+    """Hex digest over arrays (dtype, shape and bytes), bytes, strings and numbers, in order."""
     h = hashlib.sha256(f"depthpuppet-weights-v{FORMAT}".encode())
     for p in parts:
         if isinstance(p, np.ndarray):
             a = np.ascontiguousarray(p)
             h.update(f"{a.dtype.str}{a.shape}".encode())
             h.update(a.tobytes())
+        elif isinstance(p, (bytes, bytearray)):
+            h.update(p)
         else:
             h.update(repr(p).encode())
         h.update(b"\0")
@@ -40,20 +43,19 @@ def load_weights(path: str | Path, key: str) -> dict | None:
         with np.load(path, allow_pickle=False) as z:
             if str(z["key"]) != key:
                 return None
-            return {name: z[name] for name in ("indices", "weights", "dense")}
+            return {name: z[name] for name in z.files if name != "key"}
     except (OSError, KeyError, ValueError):
         return None
 
 
-def save_weights(path: str | Path, key: str, indices: np.ndarray, weights: np.ndarray, dense: np.ndarray) -> Path:
-    """Write atomically (temp file + rename), so a reader never sees half a file."""
+def save_weights(path: str | Path, key: str, **arrays: np.ndarray) -> Path:
+    """Write ``arrays`` under ``key`` atomically (temp file + rename): no reader sees half a file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp.npz")
     try:
         with os.fdopen(fd, "wb") as f:
-            np.savez(f, key=np.array(key), indices=indices.astype(np.int32),
-                     weights=weights.astype(np.float32), dense=dense.astype(np.float32))
+            np.savez(f, key=np.array(key), **arrays)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
