@@ -99,3 +99,21 @@ def unswap(x: np.ndarray, left_joints: np.ndarray, mirror=NITE15_MIRROR) -> np.n
         m = np.asarray(mirror)[left_joints]
         out[left_joints], out[m] = x[m], x[left_joints]
     return out
+
+
+def crossed_limbs(x: np.ndarray, limbs=NITE15_LIMBS, mirror=NITE15_MIRROR) -> np.ndarray:
+    """Left joints (limb tails below the root) whose left→right direction opposes their limb roots'.
+
+    With no history to compare with (the first frame of a take), this is the only swap evidence:
+    a performer's left knee is normally on the same side of the body as the left hip. Crossed arms
+    or legs also trigger it, so it is used only when nothing better is available.
+    """
+    mirror = np.asarray(mirror)
+    out = []
+    for chain in limbs:
+        root = chain[0]
+        side = x[mirror[root]] - x[root]
+        tail = np.array(chain[1:])
+        if np.all(np.einsum("ij,j->i", x[mirror[tail]] - x[tail], side) < 0):
+            out.append(tail)
+    return np.concatenate(out) if out else np.zeros(0, dtype=int)

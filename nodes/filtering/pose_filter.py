@@ -35,12 +35,12 @@ class PoseFilterConfig:
     window: int = 15
     lag: int = 4
     delta: float = 10.0
-    predict_delta: float = 2.0
+    predict_delta: float = 0.5
     gate_k: float = 6.0
     gate_floor_rad: float = 0.35       # ≈ 20°
     gate_floor_m: float = 0.05
     frame_reject_fraction: float = 0.5
-    max_rejected: int = 6
+    max_rejected: int = 5
     warmup: int = 3
     warmup_scale: float = 5.0
     norm_tolerance: float = 1e-3       # |‖q‖ − 1| above this is flagged as invalid input
@@ -160,15 +160,22 @@ class PoseFilter:
             self.chart.reanchor(far, new, self.smoother.buffer[:, :n], self._measured[:, :n])
 
     def _restore_measurements(self, channels: np.ndarray) -> None:
+        """Rebuild the history of ``channels`` from their measurements of the last ``max_rejected``
+        frames (older slots hold the oldest of those)."""
         s = self.smoother
         joints = channels[:self.n]
-        for k in range(min(self.cfg.max_rejected, s.count)):
-            slot = (s.newest - k) % s.window
-            if self._real[slot]:
-                s.buffer[slot, channels] = self._measured[slot, channels]
-                self._flags[slot, joints] &= ~np.uint8(FLAG_OUTLIER | FLAG_PREDICTED)
-                if not (self._flags[slot] & FLAG_OUTLIER).any() and not channels[self.n]:
-                    self._frame_flags[slot] &= ~FLAG_OUTLIER
+        span = min(self.cfg.max_rejected, s.count, s.window)
+        slots = [slot for slot in ((s.newest - k) % s.window for k in range(span)) if self._real[slot]]
+        if not slots:
+            return
+        for slot in slots:
+            s.buffer[slot, channels] = self._measured[slot, channels]
+            self._flags[slot, joints] &= ~np.uint8(FLAG_OUTLIER | FLAG_PREDICTED)
+            if not (self._flags[slot] & FLAG_OUTLIER).any() and not channels[self.n]:
+                self._frame_flags[slot] &= ~FLAG_OUTLIER
+        oldest = self._measured[slots[-1], channels]
+        for k in range(span, s.window):
+            s.buffer[(s.newest - k) % s.window, channels] = oldest
 
     def _push(self, cleaned, jflags, flags, tag, real):
         s = self.smoother

@@ -26,7 +26,7 @@ from messages.joint_sets import NITE15_BONES, NITE15_MIRROR
 from messages.types import FLAG_INVALID_INPUT, FLAG_LOW_CONFIDENCE, FLAG_OUTLIER, FLAG_PREDICTED
 
 from .fixed_lag_smoother import FixedLagSmoother
-from .joint_consistency import BoneLengths, detect_swaps, unswap
+from .joint_consistency import BoneLengths, crossed_limbs, detect_swaps, unswap
 from .robust_gate import RobustGate
 from .sensor_confidence import gate_scale, low_confidence
 
@@ -36,15 +36,17 @@ class SkeletonFilterConfig:
     window: int = 15
     lag: int = 4
     delta: float = 10.0
-    predict_delta: float = 2.0     # smoothness of the one-step prediction the gate compares with
+    predict_delta: float = 0.5     # smoothness of the one-step prediction the gate compares with
     warmup: int = 3                # frames after a reset during which the gate is ``warmup_scale`` wider
     warmup_scale: float = 5.0
     gate_k: float = 6.0            # gate = k × robust residual scale …
-    gate_floor: float = 0.04       # … but never below this (m)
-    bone_tolerance: float = 0.25   # relative bone-length change that makes a half-gate joint an outlier
+    gate_floor: float = 0.06       # … but never below this (m)
+    bone_tolerance: float = 0.5    # relative bone-length change that makes a half-gate joint an outlier
     swap_ratio: float = 0.25       # a swap must cut the squared residual to this fraction
     frame_reject_fraction: float = 0.5  # this fraction of joints rejected → the whole frame is
-    max_rejected: int = 6          # consecutive rejections before a joint is re-acquired
+    max_rejected: int = 5          # consecutive rejections before a joint is re-acquired
+    gate_growth: float = 0.5       # the gate widens by this fraction per frame already rejected
+    soft_z: float = 1.5            # a rejection run that began below this many gates may be taken back
     confidence_threshold: float = 0.5
     smooth: bool = True            # False: outlier rejection only (lag 0, no smoothing)
     reject_outliers: bool = True   # False: smoothing only
@@ -68,7 +70,7 @@ class SkeletonFilter:
         lag = c.lag if c.smooth else 0
         self.smoother = FixedLagSmoother((n_joints, 3), c.window, lag, c.delta if c.smooth else 0.0,
                                          c.predict_delta)
-        self._measured = np.zeros((c.window, n_joints, 3))  # swap-corrected inputs, same slots
+        self._measured = np.zeros((c.window, n_joints, 3))  # inputs as labelled, same slots
         self.emit_lag = lag
         self.gate = RobustGate(n_joints, k=c.gate_k, floor=c.gate_floor)
         self.bones = BoneLengths(bones, n_joints)
@@ -80,6 +82,7 @@ class SkeletonFilter:
         self._tags: list[Any] = [None] * w
         self._real = np.zeros(w, dtype=bool)
         self.rejected_run = np.zeros(n_joints, dtype=int)
+        self.entry_z = np.zeros(n_joints)   # residual / gate at the first frame of the current rejected run
         self.last_raw = None
 
     def reset(self) -> None:
@@ -112,6 +115,10 @@ class SkeletonFilter:
             if missing.all():
                 return None  # nothing to start from: the caller counts the dropped frame
             x = np.where(missing[:, None], x[~missing].mean(axis=0), x)
+            crossed = crossed_limbs(x, mirror=self.mirror) if self.cfg.reject_outliers else []
+            if len(crossed):
+                x = unswap(x, crossed, self.mirror)
+                jflags[np.r_[crossed, np.asarray(self.mirror)[crossed]]] |= FLAG_OUTLIER
             cleaned, rejected = x, np.zeros(n, dtype=bool)
             self._last_measured = x
         else:
@@ -131,26 +138,49 @@ class SkeletonFilter:
         return self._push(cleaned, conf, jflags, flags, tag, real=True)
 
     def _reject(self, x, predicted, conf, missing, jflags):
-        cfg = self.cfg
-        swapped = detect_swaps(x, predicted, ratio=cfg.swap_ratio,
-                               min_cost=(cfg.gate_floor ** 2), mirror=self.mirror)
-        if swapped.size:
-            x = unswap(x, swapped, self.mirror)
-            both = np.r_[swapped, np.asarray(self.mirror)[swapped]]
-            jflags[both] |= FLAG_OUTLIER
+        cfg, n = self.cfg, self.n
         self._last_measured = x
+        mirror = np.asarray(self.mirror)
+        swap_mask = np.zeros(n, dtype=bool)
+        swapped = detect_swaps(x, predicted, ratio=cfg.swap_ratio, min_cost=cfg.gate_floor ** 2, mirror=mirror)
+        if swapped.size:
+            both = np.r_[swapped, mirror[swapped]]
+            if (self.rejected_run[both] >= cfg.max_rejected).any():
+                # "swapped" for too long: the labelling is right and the history was wrong
+                self._restore_measurements(both)
+                self.rejected_run[both] = 0
+                predicted = predicted.copy()
+                predicted[both] = self.smoother.predict()[both]
+            else:
+                x = unswap(x, swapped, mirror)
+                swap_mask[both] = True
+                jflags[both] |= FLAG_OUTLIER
         residual = np.linalg.norm(x - predicted, axis=1)
-        gate = self.gate.thresholds() * gate_scale(conf, cfg.confidence_threshold)
+        # the prediction gets less certain with every frame it had to bridge
+        base_gate = self.gate.thresholds() * gate_scale(conf, cfg.confidence_threshold)
+        gate = base_gate * (1.0 + cfg.gate_growth * self.rejected_run)
         if self.smoother.count < cfg.warmup:
             gate = gate * cfg.warmup_scale
         z = residual / gate
         bone_dev = self.bones.joint_deviation(x)
         rejected = ~missing & ((z > 1.0) | ((z > 0.5) & (bone_dev > cfg.bone_tolerance)))
+        # a run that began with a small jump, and whose measurements since form a smooth track with
+        # the history before it, was real motion: take it back (what is not yet emitted is mended)
+        running = (self.rejected_run > 0) & ~swap_mask & (self.entry_z < cfg.soft_z)
+        if running.any():
+            alternative = self._prediction_with_measurements(predicted)
+            back = running & (np.linalg.norm(x - alternative, axis=1) < base_gate)
+            if back.any():
+                for j in np.flatnonzero(back):
+                    self._restore_measurements(np.array([j]), span=int(self.rejected_run[j]), rebuild=False)
+                rejected &= ~back
+                self.rejected_run[back] = 0
         if rejected.sum() >= cfg.frame_reject_fraction * (~missing).sum():
             rejected = ~missing
         reacquire = rejected & (self.rejected_run >= cfg.max_rejected)
         rejected &= ~reacquire
-        self.rejected_run = np.where(rejected, self.rejected_run + 1, 0)
+        self.entry_z = np.where(rejected & (self.rejected_run == 0), z, self.entry_z)
+        self.rejected_run = np.where(rejected | swap_mask, self.rejected_run + 1, 0)
         accepted = ~rejected & ~missing
         self.gate.update(residual, accepted & ~reacquire)
         if reacquire.any():
@@ -161,16 +191,33 @@ class SkeletonFilter:
         jflags[rejected] |= FLAG_OUTLIER | FLAG_PREDICTED
         return cleaned, rejected
 
-    def _restore_measurements(self, joints: np.ndarray) -> None:
-        """Put the measurements of the last ``max_rejected`` frames of ``joints`` back into the history."""
+    def _prediction_with_measurements(self, predicted: np.ndarray) -> np.ndarray:
+        """The one-step prediction had each joint's current rejected run been accepted as measured."""
         s = self.smoother
-        for k in range(min(self.cfg.max_rejected, s.count)):
-            slot = (s.newest - k) % s.window
-            if self._real[slot]:
-                s.buffer[slot, joints] = self._measured[slot, joints]
-                self._flags[slot, joints] &= ~np.uint8(FLAG_OUTLIER | FLAG_PREDICTED)
-                if not (self._flags[slot] & FLAG_OUTLIER).any():
-                    self._frame_flags[slot] &= ~FLAG_OUTLIER
+        age = (s.newest - np.arange(s.window)) % s.window
+        in_run = (age[:, None] < self.rejected_run[None, :]) & self._real[:, None]
+        diff = np.where(in_run[:, :, None], self._measured - s.buffer, 0.0)
+        w = s._weights(s._predict, s._predict_short)
+        return predicted + np.tensordot(w, diff, axes=1)
+
+    def _restore_measurements(self, joints: np.ndarray, span: int | None = None, rebuild: bool = True) -> None:
+        """Put the measurements of ``joints`` of the last ``span`` (default ``max_rejected``) frames
+        back into the history; with ``rebuild``, older slots get the oldest of them (what came
+        before is not to be trusted)."""
+        s = self.smoother
+        span = min(self.cfg.max_rejected if span is None else span, s.count, s.window)
+        slots = [slot for slot in ((s.newest - k) % s.window for k in range(span)) if self._real[slot]]
+        if not slots:
+            return
+        for slot in slots:
+            s.buffer[slot, joints] = self._measured[slot, joints]
+            self._flags[slot, joints] &= ~np.uint8(FLAG_OUTLIER | FLAG_PREDICTED)
+            if not (self._flags[slot] & FLAG_OUTLIER).any():
+                self._frame_flags[slot] &= ~FLAG_OUTLIER
+        if rebuild:
+            oldest = self._measured[slots[-1], joints]
+            for k in range(span, s.window):
+                s.buffer[(s.newest - k) % s.window, joints] = oldest
 
     def _push(self, cleaned, conf, jflags, flags, tag, real):
         s = self.smoother
