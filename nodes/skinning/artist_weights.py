@@ -147,7 +147,7 @@ def read_gltf_skin(path: str | Path, mesh: int = 0) -> dict:
             base += len(P)
     except StopIteration:
         raise UserError(f"{path}: field 'skins': expected a skin on a node using mesh {mesh}") from None
-    except (OSError, ValueError, KeyError, IndexError, TypeError) as e:
+    except (OSError, ValueError, KeyError, IndexError, TypeError, AttributeError, struct.error) as e:
         raise UserError(f"{path}: expected a glTF 2.0 file with a skinned mesh ({type(e).__name__}: {e})") from None
     W = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(base, len(joint_names))).tocsr()

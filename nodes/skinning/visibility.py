@@ -14,7 +14,6 @@ front- or back-facing, crossed before that blocks the bone.
 from __future__ import annotations
 
 import numpy as np
-import open3d as o3d
 
 __all__ = ["MeshOccluder"]
 
@@ -23,6 +22,8 @@ class MeshOccluder:
     """A BVH over a triangle mesh answering "is the open segment a→b blocked by the surface?"."""
 
     def __init__(self, V: np.ndarray, F: np.ndarray) -> None:
+        import open3d as o3d   # 1.4 s to import: only when weights are really computed
+        self._o3d = o3d
         self._scene = o3d.t.geometry.RaycastingScene()
         self._scene.add_triangles(np.ascontiguousarray(V, dtype=np.float32),
                                   np.ascontiguousarray(F, dtype=np.uint32))
@@ -34,5 +35,5 @@ class MeshOccluder:
         rays = np.empty((len(starts), 6), dtype=np.float32)
         rays[:, :3] = starts
         rays[:, 3:] = np.asarray(ends, dtype=np.float32) - starts
-        blocked = self._scene.test_occlusions(o3d.core.Tensor(rays), tnear=0.0, tfar=1.0 - end_tol).numpy()
+        blocked = self._scene.test_occlusions(self._o3d.core.Tensor(rays), tnear=0.0, tfar=1.0 - end_tol).numpy()
         return ~blocked | ~np.any(rays[:, 3:] != 0, axis=1)

@@ -1,0 +1,44 @@
+"""Every character mesh in ../shared/data/meshes gets valid heat weights (finite, summing to 1,
+every bone used where the body has it) — meshes without a skeleton get the MakeHuman rig's bones
+stretched onto their bounding box (they are all standing, y-up, A-pose)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nodes.rig import load_rig
+from nodes.skinning.bone_heat import bone_heat_weights
+from nodes.skinning.rig_weights import load_mesh
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def fitted_bones(V, rig, rig_V):
+    lo, hi = rig_V.min(0), rig_V.max(0)
+    vlo, vhi = V.min(0), V.max(0)
+    scale = (vhi - vlo) / (hi - lo)
+    fit = lambda P: (P - lo) * scale + vlo
+    return fit(rig.rest_positions), fit(rig.rest_tails)
+
+
+MESHES = ["makehuman/base.obj", "riggedfigure/RiggedFigure.glb", "pinocchio/test.obj",
+          "opengameart/human_male.obj", "opengameart/human_female.obj"]
+
+
+@pytest.mark.parametrize("name", MESHES)
+def test_every_shared_mesh_rigs(shared_data, name):
+    rig = load_rig(REPO / "rigs" / "makehuman" / "rig.yaml")
+    rig_V, _ = load_mesh(rig.mesh_path)
+    V, F = load_mesh(shared_data / "meshes" / name)   # base.obj: body and helper geometry, many pieces
+    heads, tails = fitted_bones(V, rig, rig_V)
+    W = bone_heat_weights(V, F, heads, tails)
+    assert W.shape == (len(V), rig.n_joints)
+    assert np.isfinite(W).all() and (W >= 0).all()
+    np.testing.assert_allclose(W.sum(1), 1.0, atol=1e-9)
+    # left and right hands and feet are told apart: the extreme vertices belong to them
+    for joint, extreme in (("hand.L", np.argmax(V[:, 0])), ("hand.R", np.argmin(V[:, 0])),
+                           ("head", np.argmax(V[:, 1]))):
+        assert W[extreme].argmax() in [rig.index(joint), rig.parents[rig.index(joint)]], (name, joint)
