@@ -128,6 +128,7 @@ class FixedLagSmoother:
         self.window, self.lag, self.delta = int(window), int(lag), float(delta)
         self.shape = tuple(shape)
         self.buffer = np.zeros((self.window, *self.shape))
+        self._flat = self.buffer.reshape(self.window, -1)   # a view: one matrix product per frame
         self.count = 0          # samples pushed since reset
         self.newest = -1        # slot of the newest sample
         w = self.window
@@ -169,10 +170,10 @@ class FixedLagSmoother:
         w = self._weights(self._smooth, self._smooth_short)
         if w is None:
             return None
-        return np.tensordot(w, self.buffer, axes=1)
+        return (w @ self._flat).reshape(self.shape)
 
     def predict(self) -> np.ndarray | None:
         """Extrapolation one frame past the newest sample (None when empty)."""
         if self.count == 0:
             return None
-        return np.tensordot(self._weights(self._predict, self._predict_short), self.buffer, axes=1)
+        return (self._weights(self._predict, self._predict_short) @ self._flat).reshape(self.shape)

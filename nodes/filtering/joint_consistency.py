@@ -27,6 +27,7 @@ NITE15_LIMBS: tuple[tuple[int, ...], ...] = (
 class BoneLengths:
     def __init__(self, bones=NITE15_BONES, n_joints: int = 15, alpha: float = 0.05):
         self.bones = np.asarray(bones, dtype=int)
+        self._parent, self._child = self.bones[:, 0].copy(), self.bones[:, 1].copy()
         self.n_joints = n_joints
         self.alpha = alpha
         self.reference: np.ndarray | None = None
@@ -35,7 +36,8 @@ class BoneLengths:
         self.reference = None
 
     def lengths(self, x: np.ndarray) -> np.ndarray:
-        return np.linalg.norm(x[self.bones[:, 1]] - x[self.bones[:, 0]], axis=-1)
+        d = x[self._child] - x[self._parent]
+        return np.sqrt(np.einsum("ij,ij->i", d, d))
 
     def joint_deviation(self, x: np.ndarray) -> np.ndarray:
         """Per joint: the largest |ℓ − ℓ_ref| / ℓ_ref over its bones (0 before any reference)."""
@@ -48,13 +50,13 @@ class BoneLengths:
         return dev
 
     def update(self, x: np.ndarray, accepted: np.ndarray) -> None:
-        ok = accepted[self.bones[:, 0]] & accepted[self.bones[:, 1]]
         ell = self.lengths(x)
+        ok = accepted[self._parent] & accepted[self._child]
         if self.reference is None:
             if ok.all():
-                self.reference = ell.copy()
+                self.reference = ell
             return
-        self.reference = np.where(ok, self.reference + self.alpha * (ell - self.reference), self.reference)
+        self.reference += np.where(ok, self.alpha * (ell - self.reference), 0.0)
 
 
 def _tails(chains):

@@ -44,7 +44,7 @@ class PoseFilterConfig:
     warmup: int = 3
     warmup_scale: float = 5.0
     norm_tolerance: float = 1e-3       # |‖q‖ − 1| above this is flagged as invalid input
-    reanchor_angle: float = 0.5        # rad from the anchor before the chart is moved
+    reanchor_angle: float = 0.8        # rad from the anchor before the chart is moved
     smooth: bool = True
     reject_outliers: bool = True   # False: smoothing only
 
@@ -98,62 +98,83 @@ class PoseFilter:
         q = np.asarray(rotations, dtype=float)
         t = np.asarray(root_translation, dtype=float)
         jflags = np.zeros(n, dtype=np.uint8)
-        q, norm = qc.normalize(q)
-        finite = np.isfinite(q).all(axis=1) & np.isfinite(norm)
-        missing = ~finite | (norm < 1e-6)
-        off_unit = ~missing & (np.abs(norm - 1.0) > cfg.norm_tolerance)
-        jflags[missing] |= FLAG_INVALID_INPUT | FLAG_PREDICTED
-        jflags[off_unit] |= FLAG_INVALID_INPUT
-        t_missing = not np.isfinite(t).all()
-        if missing.any() or off_unit.any() or t_missing:
+        norm = np.sqrt(np.einsum("ij,ij->i", q, q))
+        if np.abs(norm - 1.0).max() <= cfg.norm_tolerance:     # also False for NaN / inf
+            missing = off_unit = None
+        else:
+            with np.errstate(invalid="ignore"):
+                missing = ~np.isfinite(norm) | (norm < 1e-6)
+                off_unit = ~missing & (np.abs(norm - 1.0) > cfg.norm_tolerance)
+            jflags[missing] |= FLAG_INVALID_INPUT | FLAG_PREDICTED
+            jflags[off_unit] |= FLAG_INVALID_INPUT
             flags |= FLAG_INVALID_INPUT
-        q[missing] = (1.0, 0.0, 0.0, 0.0)
+            q = np.where(missing[:, None], (1.0, 0.0, 0.0, 0.0), q / np.where(missing, 1.0, norm)[:, None])
+        t_missing = not np.isfinite(t).all()
+        if t_missing:
+            flags |= FLAG_INVALID_INPUT
         if self.chart is None:
-            if missing.all():
+            if missing is not None and missing.all():
                 return None
             self.chart = qc.LocalChart(q)
         x = np.empty((n + 1, 3))
         x[:n] = self.chart.to_chart(q)
         x[n] = 0.0 if t_missing else t
-        chan_missing = np.r_[missing, t_missing]
+        if missing is None and not t_missing:
+            chan_missing = None
+        else:
+            chan_missing = np.zeros(n + 1, dtype=bool)
+            if missing is not None:
+                chan_missing[:n] = missing
+            chan_missing[n] = t_missing
         predicted = self.smoother.predict()
+        if predicted is not None and chan_missing is not None:
+            x[chan_missing] = predicted[chan_missing]
+        rejected = None
         if predicted is None or not cfg.reject_outliers:
-            if predicted is not None:
-                x[chan_missing] = predicted[chan_missing]
-            rejected = np.zeros(n + 1, dtype=bool)
             cleaned = x
         else:
-            x[chan_missing] = predicted[chan_missing]
-            residual = np.linalg.norm(x - predicted, axis=1)
+            d = x - predicted
+            residual = np.sqrt(np.einsum("ij,ij->i", d, d))
             gate = self.gate.thresholds()
             if self.smoother.count < cfg.warmup:
                 gate = gate * cfg.warmup_scale
-            rejected = ~chan_missing & (residual > gate)
-            rot_valid = ~chan_missing[:n]
-            if rejected[:n].sum() >= cfg.frame_reject_fraction * max(rot_valid.sum(), 1):
-                rejected = ~chan_missing
-            reacquire = rejected & (self.rejected_run >= cfg.max_rejected)
-            rejected &= ~reacquire
-            self.rejected_run = np.where(rejected, self.rejected_run + 1, 0)
-            self.gate.update(residual, ~rejected & ~chan_missing & ~reacquire)
-            if reacquire.any():
-                self._restore_measurements(reacquire)
-                self.gate.scale[reacquire] = np.maximum(residual[reacquire] / cfg.gate_k,
-                                                        self.gate.initial_scale[reacquire])
-            cleaned = np.where((rejected | chan_missing)[:, None], predicted, x)
-        jflags[rejected[:n]] |= FLAG_OUTLIER | FLAG_PREDICTED
-        if rejected.any():
-            flags |= FLAG_OUTLIER
-        if rejected.any() or chan_missing.any():
+            if chan_missing is None and (residual <= gate).all() and not self.rejected_run.any():
+                self.gate.update(residual, True)       # the common case: a few operations
+                cleaned = x
+            else:
+                cleaned, rejected = self._reject(x, predicted, residual, gate, chan_missing)
+        if rejected is not None and rejected.any():
+            jflags[rejected[:n]] |= FLAG_OUTLIER | FLAG_PREDICTED
+            flags |= FLAG_OUTLIER | FLAG_PREDICTED
+        if chan_missing is not None and chan_missing.any():
             flags |= FLAG_PREDICTED
         self._last_measured = x
         out = self._push(cleaned, jflags, flags, tag, real=True)
         self._maybe_reanchor(cleaned)
         return out
 
+    def _reject(self, x, predicted, residual, gate, chan_missing):
+        cfg, n = self.cfg, self.n
+        if chan_missing is None:
+            chan_missing = np.zeros(n + 1, dtype=bool)
+        rejected = ~chan_missing & (residual > gate)
+        rot_valid = ~chan_missing[:n]
+        if rejected[:n].sum() >= cfg.frame_reject_fraction * max(rot_valid.sum(), 1):
+            rejected = ~chan_missing
+        reacquire = rejected & (self.rejected_run >= cfg.max_rejected)
+        rejected &= ~reacquire
+        self.rejected_run = np.where(rejected, self.rejected_run + 1, 0)
+        self.gate.update(residual, ~rejected & ~chan_missing & ~reacquire)
+        if reacquire.any():
+            self._restore_measurements(reacquire)
+            self.gate.scale[reacquire] = np.maximum(residual[reacquire] / cfg.gate_k,
+                                                    self.gate.initial_scale[reacquire])
+        return np.where((rejected | chan_missing)[:, None], predicted, x), rejected
+
     def _maybe_reanchor(self, cleaned: np.ndarray) -> None:
         n = self.n
-        far = np.linalg.norm(cleaned[:n], axis=1) > self.cfg.reanchor_angle
+        v = cleaned[:n]
+        far = np.einsum("ij,ij->i", v, v) > self.cfg.reanchor_angle ** 2
         if far.any():
             new = self.chart.anchors.copy()
             new[far] = self.chart.from_chart(cleaned[:n])[far]

@@ -18,15 +18,14 @@ from __future__ import annotations
 import numpy as np
 
 
+# L(q)[i, j] = SIGN[i, j] · q[INDEX[i, j]]: the Hamilton product as a matrix, gathered in one step
+_INDEX = np.array([[0, 1, 2, 3], [1, 0, 3, 2], [2, 3, 0, 1], [3, 2, 1, 0]])
+_SIGN = np.array([[1.0, -1, -1, -1], [1, 1, -1, 1], [1, 1, 1, -1], [1, -1, 1, 1]])
+
+
 def left_matrix(q: np.ndarray) -> np.ndarray:
     """(…, 4, 4) matrices L with ``L(q) @ p == q ⊗ p`` (Hamilton product, w-x-y-z)."""
-    w, x, y, z = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
-    return np.stack([
-        np.stack([w, -x, -y, -z], -1),
-        np.stack([x, w, -z, y], -1),
-        np.stack([y, z, w, -x], -1),
-        np.stack([z, -y, x, w], -1),
-    ], -2)
+    return np.asarray(q, dtype=float)[..., _INDEX] * _SIGN
 
 
 def conjugate(q: np.ndarray) -> np.ndarray:
@@ -43,7 +42,7 @@ def log(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     w = q[..., 0]
     v = q[..., 1:] * np.where(w < 0, -1.0, 1.0)[..., None]
-    s = np.linalg.norm(v, axis=-1)
+    s = np.sqrt(np.einsum("...i,...i->...", v, v))
     angle = 2.0 * np.arctan2(s, np.abs(w))
     # angle / s → 2 as s → 0 (series 2 + s²/3 keeps it exact to double precision)
     scale = np.where(s > 1e-8, angle / np.maximum(s, 1e-300), 2.0 + s * s / 3.0)
@@ -53,7 +52,7 @@ def log(q: np.ndarray) -> np.ndarray:
 def exp(v: np.ndarray) -> np.ndarray:
     """Unit quaternions (…, 4) of rotation vectors (…, 3)."""
     v = np.asarray(v, dtype=float)
-    angle = np.linalg.norm(v, axis=-1)
+    angle = np.sqrt(np.einsum("...i,...i->...", v, v))
     half = 0.5 * angle
     scale = np.where(angle > 1e-8, np.sin(half) / np.maximum(angle, 1e-300), 0.5 - angle * angle / 48.0)
     return np.concatenate([np.cos(half)[..., None], v * scale[..., None]], axis=-1)
@@ -87,10 +86,12 @@ class LocalChart:
     def set_anchors(self, anchors: np.ndarray, which: np.ndarray) -> None:
         if not hasattr(self, "anchors"):
             self.anchors = np.array(anchors, dtype=float)
+            self._to = left_matrix(conjugate(self.anchors))
+            self._from = left_matrix(self.anchors)
         else:
             self.anchors[which] = anchors[which]
-        self._to = left_matrix(conjugate(self.anchors))
-        self._from = left_matrix(self.anchors)
+            self._to[which] = left_matrix(conjugate(anchors[which]))
+            self._from[which] = left_matrix(anchors[which])
 
     def to_chart(self, q: np.ndarray) -> np.ndarray:
         return log(np.einsum("jab,jb->ja", self._to, q))

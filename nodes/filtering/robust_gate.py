@@ -34,4 +34,7 @@ class RobustGate:
 
     def update(self, residual: np.ndarray, accepted: np.ndarray) -> None:
         r = np.minimum(residual, self.clip * self.scale)
-        self.scale += np.where(accepted, self.alpha * (r - self.scale), 0.0)
+        if accepted is True:
+            self.scale += self.alpha * (r - self.scale)
+        else:
+            self.scale += np.where(accepted, self.alpha * (r - self.scale), 0.0)

@@ -28,7 +28,7 @@ from messages.types import FLAG_INVALID_INPUT, FLAG_LOW_CONFIDENCE, FLAG_OUTLIER
 from .fixed_lag_smoother import FixedLagSmoother
 from .joint_consistency import BoneLengths, crossed_limbs, detect_swaps, unswap
 from .robust_gate import RobustGate
-from .sensor_confidence import gate_scale, low_confidence
+from .sensor_confidence import gate_scale
 
 
 @dataclass
@@ -82,6 +82,8 @@ class SkeletonFilter:
         self._tags: list[Any] = [None] * w
         self._real = np.zeros(w, dtype=bool)
         self.rejected_run = np.zeros(n_joints, dtype=int)
+        self._none = np.zeros(n_joints, dtype=bool)
+        self._all = np.ones(n_joints, dtype=bool)
         self.entry_z = np.zeros(n_joints)   # residual / gate at the first frame of the current rejected run
         self.last_raw = None
 
@@ -104,12 +106,21 @@ class SkeletonFilter:
         """Filter one frame; return the filtered frame ``lag`` frames back, if there is one."""
         x = np.asarray(positions, dtype=float)
         n = self.n
-        conf = np.ones(n) if confidence is None else np.nan_to_num(np.asarray(confidence, dtype=float), nan=0.0)
+        if confidence is None:
+            conf = np.ones(n)
+        else:
+            conf = np.asarray(confidence, dtype=float)
+            if not conf.min() >= 0.0:       # NaN or negative
+                conf = np.where(conf >= 0.0, conf, 0.0)
         jflags = np.zeros(n, dtype=np.uint8)
-        missing = ~np.isfinite(x).all(axis=1) | (x == 0).all(axis=1)
-        jflags[missing] |= FLAG_INVALID_INPUT | FLAG_PREDICTED
-        low = low_confidence(conf, self.cfg.confidence_threshold)
-        jflags[low] |= FLAG_LOW_CONFIDENCE
+        if np.isfinite(x).all() and x.any(axis=1).all():
+            missing = self._none
+        else:
+            missing = ~np.isfinite(x).all(axis=1) | ~np.nan_to_num(x).any(axis=1)
+            jflags[missing] |= FLAG_INVALID_INPUT | FLAG_PREDICTED
+        low = conf < self.cfg.confidence_threshold   # conf is finite here
+        if low.any():
+            jflags[low] |= FLAG_LOW_CONFIDENCE
         predicted = self.smoother.predict()
         if predicted is None:
             if missing.all():
@@ -122,24 +133,37 @@ class SkeletonFilter:
             cleaned, rejected = x, np.zeros(n, dtype=bool)
             self._last_measured = x
         else:
-            x = np.where(missing[:, None], predicted, x)
+            if missing is not self._none:
+                x = np.where(missing[:, None], predicted, x)
             if self.cfg.reject_outliers:
                 cleaned, rejected = self._reject(x, predicted, conf, missing, jflags)
             else:
-                cleaned, rejected = x, np.zeros(n, dtype=bool)
+                cleaned, rejected = x, self._none
                 self._last_measured = x
-        if (jflags & FLAG_OUTLIER).any():
-            flags |= FLAG_OUTLIER
-        if missing.any():
-            flags |= FLAG_INVALID_INPUT
-        if rejected.any() or missing.any():
-            flags |= FLAG_PREDICTED
-        conf = np.where(rejected | missing, 0.0, conf)
+        if rejected is not self._none or missing is not self._none:
+            if (jflags & FLAG_OUTLIER).any():
+                flags |= FLAG_OUTLIER
+            if missing.any():
+                flags |= FLAG_INVALID_INPUT
+            if rejected.any() or missing.any():
+                flags |= FLAG_PREDICTED
+                conf = np.where(rejected | missing, 0.0, conf)
         return self._push(cleaned, conf, jflags, flags, tag, real=True)
 
     def _reject(self, x, predicted, conf, missing, jflags):
         cfg, n = self.cfg, self.n
         self._last_measured = x
+        if missing is self._none and not self.rejected_run.any() and self.smoother.count >= cfg.warmup:
+            # the common case, kept to a few array operations: every joint well inside its gate
+            d = x - predicted
+            residual = np.sqrt(np.einsum("ij,ij->i", d, d))
+            gate = self.gate.thresholds()
+            if conf.min() < 1.0:
+                gate = gate * gate_scale(conf, cfg.confidence_threshold)
+            if (residual < 0.5 * gate).all():
+                self.gate.update(residual, True)
+                self.bones.update(x, self._all)
+                return x, self._none
         mirror = np.asarray(self.mirror)
         swap_mask = np.zeros(n, dtype=bool)
         swapped = detect_swaps(x, predicted, ratio=cfg.swap_ratio, min_cost=cfg.gate_floor ** 2, mirror=mirror)
