@@ -94,12 +94,14 @@ def l1(A, B):
     return d.mean(), np.percentile(d, 95)
 
 
-def blender_weights(V, F, heads, tails, parents):
-    """Blender's bone heat on exactly these arrays: (weights (V,J) renormalised, seconds)."""
+def blender_weights(V, F, heads, tails, parents, scale=1.0):
+    """Blender's bone heat on exactly these arrays (times ``scale``): (weights (V,J) renormalised,
+    seconds for the weights alone, seconds for the process, vertices Blender left without weight)."""
     with tempfile.TemporaryDirectory() as tmp:
         src, out = Path(tmp) / "in.json", Path(tmp) / "out.json"
-        src.write_text(json.dumps({"V": np.asarray(V).tolist(), "F": np.asarray(F).tolist(),
-                                   "heads": np.asarray(heads).tolist(), "tails": np.asarray(tails).tolist(),
+        src.write_text(json.dumps({"V": (scale * np.asarray(V)).tolist(), "F": np.asarray(F).tolist(),
+                                   "heads": (scale * np.asarray(heads)).tolist(),
+                                   "tails": (scale * np.asarray(tails)).tolist(),
                                    "parents": [int(p) for p in parents]}))
         wall = time.perf_counter()
         subprocess.run(["blender", "-b", "--factory-startup", "--python-expr", BLENDER_SCRIPT, "--",
@@ -146,12 +148,6 @@ def height(rig, V):
     return float(h.max() - h.min())
 
 
-def welded(V):
-    """Index of one representative per distinct position (seam-split copies merged)."""
-    _, first = np.unique(np.round(V / 1e-7).astype(np.int64), axis=0, return_index=True)
-    return np.sort(first)
-
-
 # ----------------------------------------------------------------------------- sections
 
 def bench_weights(args, rig, V, F, mats):
@@ -183,6 +179,8 @@ def bench_weights(args, rig, V, F, mats):
     if args.blender:
         runs = [blender_weights(V, F, heads, tails, rig.parents) for _ in range(max(1, args.repeats // 2))]
         blender = runs[0][0]
+        if runs[0][3]:
+            print(f"\nBlender left {runs[0][3]} vertices of the body without weights")
         b_times = [r[1] for r in runs]
         b_wall = [r[2] for r in runs]
 
@@ -225,37 +223,118 @@ def bench_50k(args, rig, V, F):
         times.append(time.perf_counter() - t)
     rows = [["ours", spread(times), "—", "—"]]
     if args.blender:
-        W, secs, wall, empty = blender_weights(V2, F2, rig.rest_positions, rig.rest_tails, rig.parents)
-        m_, p_ = l1(ours, W)
-        rows.append(["Blender 3.4", f"{secs:.2f} (process {wall:.1f})",
-                     f"ours / Blender = {np.median(times) / secs:.2f}", f"L1 ours vs Blender {m_:.3f} (p95 {p_:.3f})"])
+        # Blender's bone heat has absolute tolerances: on this mesh in metres (edges ≈ 3 mm) it
+        # reports "failed to find solution for one or more bones"; ten times larger, it solves
+        for scale in (1.0, 10.0):
+            W, secs, wall, empty = blender_weights(V2, F2, rig.rest_positions, rig.rest_tails, rig.parents, scale)
+            m_, p_ = l1(ours, W)
+            what = (f"L1 ours vs Blender {m_:.3f} (p95 {p_:.3f})" if not empty else
+                    f"FAILED: {empty} of {len(V2)} vertices without any weight")
+            rows.append([f"Blender 3.4, mesh × {scale:g}", f"{secs:.2f} (process {wall:.1f})",
+                         f"ours / Blender = {np.median(times) / secs:.2f}", what])
     table(f"Bone weights speed, midpoint subdivision of the body: {len(V2)} vertices (s)",
           ["who", "seconds", "ratio", "weights"], rows)
     return V2, F2, ours
 
 
-def bench_riggedfigure(args):
-    from nodes.forward_kinematics import skinning_matrices
+# RiggedFigure joint <- MakeHuman rig joint whose global rotation it takes (same side: +x is left)
+RF_FROM_MH = {"torso_joint_1": "hips", "torso_joint_2": "spine", "torso_joint_3": "chest",
+              "neck_joint_1": "neck", "neck_joint_2": "head"}
+for _s in "LR":
+    RF_FROM_MH.update({f"arm_joint_{_s}_1": f"upperarm.{_s}", f"arm_joint_{_s}_2": f"lowerarm.{_s}",
+                       f"arm_joint_{_s}_3": f"hand.{_s}", f"leg_joint_{_s}_1": f"upperleg.{_s}",
+                       f"leg_joint_{_s}_2": f"lowerleg.{_s}", f"leg_joint_{_s}_3": f"foot.{_s}"})
+
+
+def riggedfigure_from_gltf(mh_rig, stride):
+    """RiggedFigure straight from its .glb while the project has no rig file for it: joints from
+    the skin (parents first), each bone's tail at the child that continues it (or, for a leaf, at
+    the farthest vertex nearest to it along the bone), and poses that give each joint the global
+    rotation of its MakeHuman counterpart in the retargeted mocap."""
+    from types import SimpleNamespace
+    from nodes.forward_kinematics import global_rotations_positions
+    from nodes.skinning.artist_weights import _load_gltf, _node_world_matrices, read_gltf_skin
+    path = DATA / "meshes" / "riggedfigure" / "RiggedFigure.glb"
+    g = read_gltf_skin(path)
+    doc, _ = _load_gltf(path)
+    skin = doc["skins"][0]
+    node_parent = {c: i for i, n in enumerate(doc["nodes"]) for c in n.get("children", [])}
+    joints = skin["joints"]
+    parents = np.array([joints.index(node_parent[j]) if node_parent.get(j) in joints else -1 for j in joints])
+    assert all(p < j for j, p in enumerate(parents)), "glTF joints are not parents-first"
+    heads = _node_world_matrices(doc)[joints][:, :3, 3]
+    V = g["vertices"]
+    tails = np.empty_like(heads)
+    nearest_joint = np.linalg.norm(V[:, None] - heads[None], axis=2).argmin(1)
+    for j in range(len(joints)):
+        incoming = heads[j] - heads[parents[j]] if parents[j] >= 0 else np.array([0.0, 1.0, 0.0])
+        incoming /= np.linalg.norm(incoming)
+        kids = np.flatnonzero(parents == j)
+        if len(kids):
+            tails[j] = heads[kids[np.argmax([(heads[k] - heads[j]) @ incoming for k in kids])]]
+        else:
+            reach = max(((V[nearest_joint == j] - heads[j]) @ incoming).max(initial=0.0), 0.02)
+            tails[j] = heads[j] + reach * incoming
+    names = g["joint_names"]
+    rig = SimpleNamespace(joint_names=names, parents=parents, rest_positions=heads, rest_tails=tails,
+                          up=np.array([0.0, 1.0, 0.0]), n_joints=len(names))
+    # poses: global rotations of the MakeHuman counterparts (a joint without one follows its parent)
+    from nodes.bvh import bvh_positions_nite15, read_bvh
+    from nodes.retarget.retargeter import retarget_sequence
+    mats = []
+    src = [mh_rig.index(RF_FROM_MH[n]) if n in RF_FROM_MH else None for n in names]
+    for bvh in sorted((DATA / "mocap" / "cmu").glob("*.bvh")):
+        P = bvh_positions_nite15(read_bvh(bvh))[::stride]
+        for r in retarget_sequence(mh_rig, P, stamps=np.arange(len(P)) * stride / 120.0):
+            G = np.empty((len(names), 3, 3))
+            for j, s_ in enumerate(src):
+                G[j] = r.global_rotations[s_] if s_ is not None else G[parents[j]]
+            local = np.array([G[j] if parents[j] < 0 else G[parents[j]].T @ G[j] for j in range(len(names))])
+            g_rot, g_pos = global_rotations_positions(parents, heads, local_matrices=local)
+            M = np.empty((len(names), 3, 4))
+            M[:, :, :3] = g_rot
+            M[:, :, 3] = g_pos - (g_rot @ heads[:, :, None])[..., 0]
+            mats.append(M)
+    return rig, V, g["faces"], g, np.stack(mats)
+
+
+def bench_riggedfigure(args, mh_rig):
     from nodes.rig import load_rig
+    from nodes.skinning.bone_heat import bone_heat_weights
+    from nodes.skinning.mesh_cleanup import weld_vertices
     from nodes.skinning.rig_weights import rig_weights
     path = REPO / "rigs" / "riggedfigure" / "rig.yaml"
-    if not path.is_file():
-        print("\n## RiggedFigure\n\n(skipped: rigs/riggedfigure/rig.yaml not present yet)")
-        return
-    rig = load_rig(path)
-    ours = rig_weights(rig, "heat", use_cache=False)
-    artist = rig_weights(rig, "artist", use_cache=False).dense.astype(float)
-    keep = welded(ours.vertices)
-    mats, clips = mocap_poses(rig, args.stride)
-    V = ours.vertices[keep]
+    if path.is_file():
+        rig = load_rig(path)
+        sw = rig_weights(rig, "heat", use_cache=False)
+        V_all, F_all = sw.vertices, sw.faces
+        artist_all = rig_weights(rig, "artist", use_cache=False).dense.astype(float)
+        mats, _ = mocap_poses(rig, args.stride)
+        source = "rigs/riggedfigure/rig.yaml, retargeted mocap"
+    else:
+        rig, V_all, F_all, g, mats = riggedfigure_from_gltf(mh_rig, args.stride)
+        artist_all = np.asarray(g["weights"].todense())
+        source = ("bones from the .glb (no rigs/riggedfigure yet); poses = global rotations of the "
+                  "MakeHuman joints in the retargeted mocap")
+    V, F, inverse = weld_vertices(V_all, F_all)            # seam-split copies merged
+    rep = np.empty(len(V), dtype=np.int64)
+    rep[inverse] = np.arange(len(V_all))
+    artist = artist_all[rep]
+    ours = bone_heat_weights(V, F, rig.rest_positions, rig.rest_tails, n_bones=rig.n_joints)
     H = height(rig, V)
-    m, p = l1(ours.dense[keep], artist[keep])
-    d = deformation_distance(V, ours.dense[keep].astype(float), artist[keep], mats)
-    table(f"Weight quality, RiggedFigure ({len(ours.vertices)} vertices, {len(keep)} after merging seams, "
-          f"{rig.n_joints} joints, height {H:.2f} m) vs its artist weights; {len(mats)} mocap poses",
-          ["weights", "L1 mean", "L1 p95", "deform mean mm", "deform p95 mm", "mean / p95 % of height"],
-          [["ours (heat)", f"{m:.3f}", f"{p:.3f}", f"{d.mean() * 1e3:.1f}", f"{np.percentile(d, 95) * 1e3:.1f}",
-            f"{d.mean() / H * 100:.2f} / {np.percentile(d, 95) / H * 100:.2f}"]])
+    candidates = [("ours (heat)", ours)]
+    if args.blender:
+        W, secs, _, empty = blender_weights(V, F, rig.rest_positions, rig.rest_tails, rig.parents)
+        candidates.append((f"Blender 3.4 bone heat{'' if not empty else f' ({empty} vertices left empty)'}", W))
+    rows = []
+    for name, W in candidates:
+        m, p = l1(W, artist)
+        d = deformation_distance(V, W, artist, mats)
+        rows.append([name, f"{m:.3f}", f"{p:.3f}", f"{d.mean() * 1e3:.1f}", f"{np.percentile(d, 95) * 1e3:.1f}",
+                     f"{d.mean() / H * 100:.2f} / {np.percentile(d, 95) / H * 100:.2f}"])
+    table(f"Weight quality, RiggedFigure ({len(V_all)} vertices, {len(V)} after merging seams, "
+          f"{rig.n_joints} joints, height {H:.2f} m) vs its artist weights; {len(mats)} mocap poses ({source})",
+          ["weights", "L1 mean", "L1 p95", "deform mean mm", "deform p95 mm", "mean / p95 % of height"], rows)
 
 
 def bench_skinning(rig, meshes, mats, frames=600):
@@ -392,7 +471,7 @@ def main(argv=None) -> int:
     print(f"\nposes: {len(mats)} from CMU clips {', '.join(clips)} (every {args.stride}th frame)")
     ours = bench_weights(args, rig, V, F, mats)
     V2, F2, ours2 = bench_50k(args, rig, V, F)
-    bench_riggedfigure(args)
+    bench_riggedfigure(args, rig)
     bench_skinning(rig, [(V, F, ours), (V2, F2, ours2)], mats)
     bench_twist(rig, V, F, ours)
     bench_robustness(rig, V, F)
