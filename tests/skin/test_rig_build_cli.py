@@ -1,0 +1,39 @@
+"""`depthpuppet rig build` as a user runs it: a real process, the cache, one-line errors."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def run(*args, cwd=REPO):
+    return subprocess.run([sys.executable, "-m", "nodes.cli", "rig", "build", *args, "--no-progress"],
+                          capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_build_then_cached_then_copied(tmp_path):
+    for name in ("rig.yaml", "body.obj", "default_weights.mhw"):
+        shutil.copy(REPO / "rigs" / "makehuman" / name, tmp_path / name)
+    first = run(str(tmp_path / "rig.yaml"))
+    assert first.returncode == 0, first.stderr
+    assert "13380 vertices, 19 joints, heat weights computed" in first.stdout
+    second = run(str(tmp_path / "rig.yaml"), "-o", str(tmp_path / "out" / "w.npz"))
+    assert second.returncode == 0 and "weights cached" in second.stdout
+    with np.load(tmp_path / "out" / "w.npz") as z:
+        assert z["indices"].shape == (13380, 4) and z["weights"].dtype == np.float32
+        np.testing.assert_allclose(z["weights"].sum(1), 1, atol=1e-5)
+
+
+def test_bad_rig_is_one_line_and_exit_2(tmp_path):
+    missing = run(str(tmp_path / "nope.yaml"))
+    assert missing.returncode == 2 and "Traceback" not in missing.stderr
+    assert missing.stderr.strip().count("\n") == 0 and "nope.yaml" in missing.stderr
+    (tmp_path / "rig.yaml").write_text("name: x\njoints:\n  - {name: a, parent: null, head: [0, 0, 0], tail: [0, 1, 0]}\n")
+    no_mesh = run(str(tmp_path / "rig.yaml"))
+    assert no_mesh.returncode == 2 and "Traceback" not in no_mesh.stderr, no_mesh.stderr
