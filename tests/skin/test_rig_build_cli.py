@@ -34,6 +34,9 @@ def test_bad_rig_is_one_line_and_exit_2(tmp_path):
     missing = run(str(tmp_path / "nope.yaml"))
     assert missing.returncode == 2 and "Traceback" not in missing.stderr
     assert missing.stderr.strip().count("\n") == 0 and "nope.yaml" in missing.stderr
-    (tmp_path / "rig.yaml").write_text("name: x\njoints:\n  - {name: a, parent: null, head: [0, 0, 0], tail: [0, 1, 0]}\n")
+    text = (REPO / "rigs" / "makehuman" / "rig.yaml").read_text()
+    (tmp_path / "rig.yaml").write_text("\n".join(l for l in text.splitlines()
+                                                if not l.startswith(("mesh:", "artist_weights:"))))
     no_mesh = run(str(tmp_path / "rig.yaml"))
     assert no_mesh.returncode == 2 and "Traceback" not in no_mesh.stderr, no_mesh.stderr
+    assert "field 'mesh': expected a mesh file" in no_mesh.stderr
