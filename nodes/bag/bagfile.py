@@ -12,9 +12,9 @@ Layout of a bag (MCAP, https://mcap.dev/spec — the container ROS 2 and Foxglov
 
       u32 n                     number of frames (1 header + one per array sent)
       n × u32 length            byte length of each frame
-      frame 0: header           44-byte little-endian prefix <4sHHQddQI
-                                (magic "DPUP", wire version, flags, seq, stamp, pub_time,
-                                publisher id, JSON length) then UTF-8 JSON
+      frame 0: header           44-byte little-endian prefix <4sHHQddQI at byte offsets
+                                0 magic "DPUP", 4 wire version, 6 flags, 8 seq, 16 stamp,
+                                24 pub_time, 32 publisher id, 40 JSON length; then UTF-8 JSON
                                 {"type", "version", "fields": {scalar: value},
                                  "arrays": [[name, dtype, shape], …]}
       frame i ≥ 1               raw little-endian C-order bytes of arrays[i-1]
@@ -45,7 +45,7 @@ from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Header, Message as McapMessage, Metadata, Schema
 from mcap.data_stream import ReadDataStream
-from mcap.stream_reader import breakup_chunk
+from mcap.stream_reader import CRCValidationError, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 import messages as msg
@@ -59,8 +59,8 @@ MAGIC = b"\x89MCAP0\r\n"
 RECORDING_METADATA = "depthpuppet.recording"
 LAYOUT = (
     "data = u32 n, n x u32 frame lengths, then the n frames. Frame 0 is the header: a 44-byte "
-    "little-endian prefix <4sHHQddQI (magic 'DPUP', wire version, flags, seq, stamp, pub_time, "
-    "publisher, json_len) followed by json_len bytes of UTF-8 JSON {type, version, fields: "
+    "little-endian prefix <4sHHQddQI (byte offsets: 0 magic 'DPUP', 4 wire version, 6 flags, 8 seq, "
+    "16 stamp, 24 pub_time, 32 publisher, 40 json_len) followed by json_len bytes of UTF-8 JSON {type, version, fields: "
     "{scalar: value}, arrays: [[name, dtype, shape], ...]}. Frame i>=1 holds the raw little-endian "
     "C-order bytes of arrays[i-1].")
 COMPRESSION = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
@@ -361,6 +361,8 @@ class BagReader:
                         continue
                     else:
                         continue
+                except CRCValidationError:
+                    raise self._fail(pos, f"{Opcode(opcode).name} record fails its CRC check (corrupted data)") from None
                 except (McapError, ValueError, struct.error, UnicodeDecodeError, zlib.error, KeyError) as e:
                     raise self._fail(pos, f"unreadable {Opcode(opcode).name} record ({e or type(e).__name__})") from None
                 except Exception as e:  # decompressors raise their own error types
