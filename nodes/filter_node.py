@@ -33,6 +33,12 @@ class FilterNode(Node):
         Parameter("delta", float, 10.0, range=(0.0, 1e6), description="second-difference weight Δ of eq. 3"),
         Parameter("predict_delta", float, 0.5, range=(1e-3, 1e6),
                   description="Δ of the one-step prediction that outliers are tested against"),
+        Parameter("rest_delta", float, 40.0, range=(0.0, 1e6),
+                  description="skeleton: Δ for joints at rest (0: the same Δ everywhere)"),
+        Parameter("rest_speed", float, 0.2, range=(0.0, 100.0),
+                  description="skeleton: below this speed (m/s) a joint is at rest"),
+        Parameter("motion_speed", float, 0.5, range=(0.0, 100.0),
+                  description="skeleton: above this speed (m/s) the plain Δ applies"),
         Parameter("smooth", bool, True, description="false: outlier rejection only, no delay"),
         Parameter("reject_outliers", bool, True, description="false: smoothing only"),
         Parameter("gate_k", float, 6.0, range=(0.5, 1e3),
@@ -98,7 +104,9 @@ class FilterNode(Node):
             self.filter = SkeletonFilter(SkeletonFilterConfig(
                 window=p.window, lag=p.lag, delta=p.delta, predict_delta=p.predict_delta, smooth=p.smooth,
                 reject_outliers=p.reject_outliers, gate_k=p.gate_k, gate_floor=p.gate_floor,
-                max_rejected=p.max_rejected, confidence_threshold=p.confidence_threshold))
+                max_rejected=p.max_rejected, confidence_threshold=p.confidence_threshold,
+                rest_delta=p.rest_delta or None, rest_speed=p.rest_speed,
+                motion_speed=max(p.motion_speed, p.rest_speed + 1e-6), rate_hz=p.rate or 30.0))
         self._handle(m, lambda flags: self.filter.step(m.positions, m.confidence, tag=m, flags=flags))
 
     # ------------------------------------------------------------------ shared path

@@ -122,7 +122,7 @@ class FixedLagSmoother:
     """
 
     def __init__(self, shape: tuple[int, ...], window: int = 15, lag: int = 4, delta: float = 10.0,
-                 predict_delta: float | None = None):
+                 predict_delta: float | None = None, rest_delta: float | None = None):
         fixed_lag_weights(window, lag, delta)  # validates
         predict_delta = delta if predict_delta is None else predict_delta
         self.window, self.lag, self.delta = int(window), int(lag), float(delta)
@@ -143,6 +143,16 @@ class FixedLagSmoother:
             for n in range(1, w + 1)]
         self._predict_short = [None] + [np.r_[prediction_weights(n, predict_delta), np.zeros(w - n)]
                                         for n in range(1, w + 1)]
+        self.rest_delta = rest_delta
+        if rest_delta is not None:
+            # a smoother estimate for channels at rest, and the velocity (per frame) at the lag
+            # frame of that smooth trajectory: rows of the same inverse, differenced
+            rest = fixed_lag_weights(w, lag, rest_delta)
+            k = w - 1 - lag
+            inv_rows = [fixed_lag_weights(w, w - 1 - i, rest_delta) for i in (max(k - 1, 0), min(k + 1, w - 1))]
+            vel = (inv_rows[1] - inv_rows[0]) / (min(k + 1, w - 1) - max(k - 1, 0))
+            self._rest = np.stack([np.roll(rest, p + 1) for p in range(w)])
+            self._velocity = np.stack([np.roll(vel, p + 1) for p in range(w)])
 
     def reset(self) -> None:
         self.count = 0
@@ -171,6 +181,15 @@ class FixedLagSmoother:
         if w is None:
             return None
         return (w @ self._flat).reshape(self.shape)
+
+    def smoothed_rest(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """With ``rest_delta``: the estimate for the lag frame under that (larger) Δ, and the
+        velocity of that estimate (per frame). None until the window is full."""
+        if self.rest_delta is None or self.count < self.window:
+            return None
+        rest = (self._rest[self.newest] @ self._flat).reshape(self.shape)
+        vel = (self._velocity[self.newest] @ self._flat).reshape(self.shape)
+        return rest, vel
 
     def predict(self) -> np.ndarray | None:
         """Extrapolation one frame past the newest sample (None when empty)."""

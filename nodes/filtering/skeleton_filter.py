@@ -12,7 +12,11 @@ Per frame, in this order (each step is its own module):
 5. rejected and missing joints are replaced by the prediction and flagged; a joint rejected for
    more than ``max_rejected`` frames in a row was right after all (the performer really moved that
    way): it is re-acquired and its measurements of those frames are put back into the history;
-6. the cleaned frame enters the fixed-lag smoother (eq. 3), which emits the frame ``lag`` back.
+6. the cleaned frame enters the fixed-lag smoother (eq. 3), which emits the frame ``lag`` back;
+   joints moving slower than ``rest_speed`` get a larger Δ (``rest_delta``), faster than
+   ``motion_speed`` the plain Δ, blended in between (both estimates are exact for uniform motion,
+   so the blend adds no lag to it; the speed is the slope of the smoother trajectory). Not at
+   lags 0 and 1, where the estimate is an extrapolation that a large Δ would bend on curves.
 """
 
 from __future__ import annotations
@@ -48,6 +52,10 @@ class SkeletonFilterConfig:
     gate_growth: float = 0.5       # the gate widens by this fraction per frame already rejected
     soft_z: float = 1.5            # a rejection run that began below this many gates may be taken back
     confidence_threshold: float = 0.5
+    rest_delta: float | None = 40.0  # Δ for joints at rest (None: Δ everywhere) …
+    rest_speed: float = 0.2        # … below this speed (m/s); plain Δ above ``motion_speed``,
+    motion_speed: float = 0.5      # blended in between
+    rate_hz: float = 30.0
     smooth: bool = True            # False: outlier rejection only (lag 0, no smoothing)
     reject_outliers: bool = True   # False: smoothing only
 
@@ -69,7 +77,8 @@ class SkeletonFilter:
         self.n = n_joints
         lag = c.lag if c.smooth else 0
         self.smoother = FixedLagSmoother((n_joints, 3), c.window, lag, c.delta if c.smooth else 0.0,
-                                         c.predict_delta)
+                                         c.predict_delta,
+                                         c.rest_delta if c.smooth and c.rest_delta and lag >= 2 else None)
         self._measured = np.zeros((c.window, n_joints, 3))  # inputs as labelled, same slots
         self.emit_lag = lag
         self.gate = RobustGate(n_joints, k=c.gate_k, floor=c.gate_floor)
@@ -258,6 +267,14 @@ class SkeletonFilter:
         lag_slot = (slot - self.emit_lag) % s.window
         if not self._real[lag_slot]:
             return None
+        rest = s.smoothed_rest()
+        if rest is not None:
+            # speed-adaptive Δ: both estimates keep straight lines exactly, so the blend does too
+            at_rest, velocity = rest
+            speed = np.sqrt(np.einsum("ij,ij->i", velocity, velocity)) * self.cfg.rate_hz
+            c = self.cfg
+            a = np.clip((speed - c.rest_speed) / (c.motion_speed - c.rest_speed), 0.0, 1.0)[:, None]
+            out = at_rest + a * (out - at_rest)
         return FilteredSkeleton(out, self._confidence[lag_slot].copy(), self._flags[lag_slot].copy(),
                                 int(self._frame_flags[lag_slot]), self._tags[lag_slot])
 

@@ -233,6 +233,7 @@ def main() -> int:
     pos_err = defaultdict(list)
     rot_err = defaultdict(list)
     fk_err = defaultdict(list)
+    fk_local_err = defaultdict(list)
     lag_eff = defaultdict(list)
     truth_pose = {}
     for name, truth in clips.items():
@@ -258,7 +259,9 @@ def main() -> int:
                 if seed < seeds[0] + args.retarget_seeds:
                     rots, roots = retarget_all(rig, y, c)
                     rot_err[mname].append(angle(rots, truth_rots)[:, driven].ravel())
-                    fk_err[mname].append(position_error(fk(rig, rots, roots), truth_fk).ravel())
+                    pos = fk(rig, rots, roots)
+                    fk_err[mname].append(position_error(pos, truth_fk).ravel())
+                    fk_local_err[mname].append(position_error(pos - pos[:, :1], truth_fk - truth_fk[:, :1]).ravel())
             if seed < seeds[0] + args.retarget_seeds:
                 # ours on /pose: raw positions → retarget → pose filter (rotations, root) → FK
                 rots, roots = retarget_all(rig, x, conf)
@@ -271,11 +274,13 @@ def main() -> int:
                         fr[o.tag], ft[o.tag] = o.rotations, o.root_translation
                     key = f"ours on /pose only, lag {L}"
                     rot_err[key].append(angle(fr, truth_rots)[:, driven].ravel())
-                    fk_err[key].append(position_error(fk(rig, fr, ft), truth_fk).ravel())
+                    pos = fk(rig, fr, ft)
+                    fk_err[key].append(position_error(pos, truth_fk).ravel())
+                    fk_local_err[key].append(position_error(pos - pos[:, :1], truth_fk - truth_fk[:, :1]).ravel())
 
     # ------------------------------------------------------------------ table 1: outliers
     print(f"## Outlier detection — {len(clips)} mocap clips × {len(seeds)} seeds (sensor model, 2 % wrong frames)\n")
-    print("| detector | kind | wrong frames | recall | precision (this kind vs all false alarms) |")
+    print("| detector | kind | wrong frames | recall | precision: TP / (TP + all false alarms) |")
     print("|---|---|---:|---:|---:|")
     for dname, d in det.items():
         fp = d[("ok", True)]
@@ -293,18 +298,21 @@ def main() -> int:
     # ------------------------------------------------------------------ table 2: errors
     print(f"## Error vs truth — rotations and FK positions on {args.retarget_seeds} seed(s), "
           f"sensor-joint positions on {len(seeds)}\n")
-    print("| method | rotation error mean / p95 (°) | FK joint error mean / p95 (mm) | "
-          "sensor joint error mean / p95 (mm) | lag: structural + effective (frames) | ms at 30 Hz |")
-    print("|---|---:|---:|---:|---:|---:|")
+    print("| method | rotation error mean / p95 (°) | FK joint error, root-relative, mean / p95 (mm) | "
+          "FK joint error with root translation (mm) | sensor joint error mean / p95 (mm) | "
+          "lag: structural + effective (frames) | ms at 30 Hz |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
     for mname in list(methods) + ["ours on /pose only, lag 0", "ours on /pose only, lag 4"]:
         r = np.concatenate(rot_err[mname]) if rot_err[mname] else np.array([])
         f = np.concatenate(fk_err[mname]) * 1e3 if fk_err[mname] else np.array([])
+        fl = np.concatenate(fk_local_err[mname]) * 1e3 if fk_local_err[mname] else np.array([])
         p = np.concatenate(pos_err[mname]) * 1e3 if pos_err[mname] else np.array([])
         lag = float(np.median(lag_eff[mname])) if lag_eff[mname] else float("nan")
         lag_text = "offline" if mname.startswith("paper") else f"{lag:.2f}"
         ms_text = "—" if mname.startswith("paper") else f"{lag * 1000 / RATE:.0f}"
         p_text = f"{p.mean():.1f} / {pct(p, 95):.1f}" if len(p) else "—"
-        print(f"| {mname} | {r.mean():.2f} / {pct(r, 95):.2f} | {f.mean():.1f} / {pct(f, 95):.1f} | {p_text} "
+        print(f"| {mname} | {r.mean():.2f} / {pct(r, 95):.2f} | {fl.mean():.1f} / {pct(fl, 95):.1f} "
+              f"| {f.mean():.0f} / {pct(f, 95):.0f} | {p_text} "
               f"| {lag_text if len(p) else '—'} | {ms_text if len(p) else '—'} |")
 
     # ------------------------------------------------------------------ table 3: real CAD-60

@@ -136,3 +136,31 @@ def test_uniform_motion_is_not_delayed(lag):
     outs = run(SkeletonFilter(SkeletonFilterConfig(lag=lag)), truth)
     y = np.array([o.positions for o in outs])
     assert np.abs(y[:60 - lag] - truth[:60 - lag]).max() < 1e-9
+
+
+def test_joints_at_rest_are_smoothed_harder_without_delaying_motion():
+    rng = np.random.default_rng(8)
+    from .synthetic import REST
+    still = REST[None] + rng.normal(scale=0.003, size=(300, 15, 3))
+    jitter = {}
+    for name, cfg in {"plain": dict(rest_delta=None), "adaptive": dict(rest_delta=40.0),
+                      "delta 40": dict(delta=40.0, rest_delta=None)}.items():
+        outs = run(SkeletonFilter(SkeletonFilterConfig(lag=4, **cfg)), still)
+        y = np.array([o.positions for o in outs])[20:]
+        jitter[name] = np.linalg.norm(np.diff(y, 2, axis=0), axis=2).mean()
+    # at rest the adaptive filter is the Δ = 40 one (within the blend's own wobble)
+    assert jitter["adaptive"] < 0.9 * jitter["plain"]
+    assert jitter["adaptive"] < 1.1 * jitter["delta 40"]
+
+
+def test_crossed_limbs_on_the_first_frame_are_uncrossed():
+    from nodes.filtering.joint_consistency import crossed_limbs
+    x = moving_skeleton(1, seed=9)[0]
+    from .synthetic import REST
+    x = REST.copy()
+    assert crossed_limbs(x).size == 0
+    legs = unswap(x, np.array([J["L_KNEE"], J["L_FOOT"]]))
+    assert set(crossed_limbs(legs)) == {J["L_KNEE"], J["L_FOOT"]}
+    outs = run(SkeletonFilter(SkeletonFilterConfig(lag=0)), np.stack([legs] + [x] * 5))
+    assert outs[0].flags & FLAG_OUTLIER
+    np.testing.assert_allclose(outs[0].positions, x)
