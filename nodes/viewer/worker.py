@@ -1,0 +1,164 @@
+"""The render process of the viewer node.
+
+Open3D holds Python's GIL while it renders (measured: a 1 ms ticker thread stalls for the whole
+20–90 ms of ``render_to_image``), so rendering on the node's own loop would delay every message
+the node receives. The node therefore renders in a child process: it hands over the newest frame
+whenever the renderer is free (one frame in flight, the rest skipped) and its loop stays free to
+receive, measure latency and answer the graph.
+
+Protocol (one-way pipes, pickled tuples; numpy arrays ride along)::
+
+    node → worker: ("topology", faces, rest_vertices) | ("frame", meta, vertices, normals,
+                   sensor_points, rig_joints, rig_parents, readout_lines) | ("close",)
+    worker → node: ("ready", text) | ("error", text) | ("rendered", info) | ("closed", info)
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import signal
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from typing import Any, Callable
+
+
+@dataclass
+class RenderConfig:
+    width: int = 640
+    height: int = 480
+    window: bool = False          # an on-screen window (needs a display) instead of offscreen
+    output_dir: str = ""          # "" = write no frames
+    gif: bool = True
+    floor: bool = True
+
+
+def _make_scene(cfg: RenderConfig):
+    if cfg.window:
+        from .window import WindowScene
+        return WindowScene(cfg.width, cfg.height, floor=cfg.floor)
+    from .scene import CharacterScene
+    return CharacterScene(cfg.width, cfg.height, floor=cfg.floor)
+
+
+def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
+    """Entry point of the render process."""
+    # the launcher stops a node by signalling its whole process group: the node, not this
+    # process, decides when rendering ends (so the GIF is finished)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        scene = _make_scene(cfg)
+    except Exception as e:  # e.g. no EGL/OpenGL library, or no display for a window
+        outbox.send(("error", f"{type(e).__name__}: {e}"))
+        return
+    from .output import FrameWriter, draw_readout
+    writer = FrameWriter(cfg.output_dir, gif=cfg.gif) if cfg.output_dir else None
+    outbox.send(("ready", f"{'window' if cfg.window else 'offscreen'} {cfg.width}x{cfg.height}"))
+    frames = 0
+    try:
+        while True:
+            try:
+                item = inbox.recv()
+            except (EOFError, OSError):  # the node is gone
+                break
+            kind = item[0]
+            if kind == "close":
+                break
+            if kind == "topology":
+                scene.set_topology(item[1], item[2])
+                continue
+            _, meta, vertices, normals, sensor_points, rig_joints, rig_parents, lines = item
+            t0 = time.perf_counter()
+            scene.set_vertices(vertices, normals)
+            scene.set_sensor_skeleton(sensor_points)
+            scene.set_rig_skeleton(rig_joints, rig_parents)
+            image, view, projection = scene.render()
+            render_ms = (time.perf_counter() - t0) * 1e3
+            frames += 1
+            path = None
+            if writer is not None:
+                meta = dict(meta, render_ms=round(render_ms, 2), width=int(image.shape[1]), height=int(image.shape[0]),
+                            view=view.tolist(), projection=projection.tolist())
+                path = str(writer.write(draw_readout(image, lines), meta))
+            outbox.send(("rendered", {"frames": frames, "render_ms": render_ms, "file": path}))
+    except Exception:
+        outbox.send(("error", traceback.format_exc().rstrip()))
+    finally:
+        gif = writer.finish() if writer is not None else None
+        close = getattr(scene, "close", None)
+        if close:
+            close()
+        try:
+            outbox.send(("closed", {"frames": frames, "gif": str(gif) if gif else None,
+                                    "folder": cfg.output_dir or None}))
+        except (OSError, ValueError):
+            pass
+
+
+class RenderWorker:
+    """The node's handle on its render process: latest-frame hand-over and replies."""
+
+    def __init__(self, cfg: RenderConfig, on_reply: Callable[[tuple], Any]) -> None:
+        ctx = mp.get_context("spawn")  # a fresh interpreter: no copy of the node's sockets
+        self._inbox_r, self._inbox_w = ctx.Pipe(duplex=False)
+        self._outbox_r, self._outbox_w = ctx.Pipe(duplex=False)
+        self.process = ctx.Process(target=worker_main, args=(self._inbox_r, self._outbox_w, cfg),
+                                   name="viewer-render", daemon=True)
+        self.process.start()
+        self._inbox_r.close()
+        self._outbox_w.close()
+        self.busy = True            # until "ready": the renderer is being created
+        self.pending: tuple | None = None
+        self.closed = threading.Event()
+        self.closed_info: dict = {}
+        self._on_reply = on_reply
+        self._reader = threading.Thread(target=self._read, name="viewer-render-replies", daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        while True:
+            try:
+                reply = self._outbox_r.recv()
+            except (EOFError, OSError):
+                break
+            if reply[0] == "closed":
+                self.closed_info = reply[1]
+                self.closed.set()
+            self._on_reply(reply)
+        self.closed.set()
+
+    def send_topology(self, faces, rest_vertices) -> None:
+        self._inbox_w.send(("topology", faces, rest_vertices))
+
+    def offer(self, frame: tuple) -> bool:
+        """Hand ``frame`` over if the renderer is free, else keep it as the newest pending one.
+        True if it was sent."""
+        if self.busy:
+            self.pending = frame
+            return False
+        self.busy = True
+        self._inbox_w.send(frame)
+        return True
+
+    def done_one(self) -> None:
+        """A render finished (or the renderer became ready): send the pending frame, if any."""
+        self.busy = False
+        if self.pending is not None:
+            frame, self.pending = self.pending, None
+            self.offer(frame)
+
+    def close(self, timeout: float = 20.0) -> None:
+        """Ask the renderer to finish (write the GIF) and wait for it; kill it if it hangs."""
+        if self.process.is_alive():
+            try:
+                self._inbox_w.send(("close",))
+            except (OSError, ValueError):
+                pass
+            self.closed.wait(timeout)
+            self.process.join(timeout=2.0)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join(timeout=2.0)
+        self._inbox_w.close()
