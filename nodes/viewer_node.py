@@ -174,7 +174,7 @@ class ViewerNode(Node):
             lines = [f"/mesh {st.rate():5.1f} Hz   latency {np.median(lat):5.1f} ms (p99 {np.percentile(lat, 99):.1f})",
                      f"frame {m.seq}   missed {st.missed}   render {render}"]
             if self.label is not None and self.label.kind != "ok":
-                lines.append(f"sensor model: {self.label.kind} frame (joints {", ".join(map(str, self.label.joints.tolist()))})")
+                lines.append(f"sensor model: {self.label.kind} frame (joints {', '.join(map(str, self.label.joints.tolist()))})")
         meta = {"stamp": m.stamp, "seq": m.seq, "received": now, "latency_ms": round((now - m.stamp) * 1e3, 3),
                 "pose_stamp": pose.stamp if pose is not None else None}
         normals = np.array(m.normals) if m.normals is not None else None
