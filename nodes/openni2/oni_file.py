@@ -180,10 +180,10 @@ def inspect(path: str | Path) -> OniInfo:
     return OniInfo(path, (major, minor, maint, build), streams, complete)
 
 
-def _property_record(node: int, name: str, data: bytes) -> bytes:
+def _property_record(node: int, name: str, data: bytes, rtype: int = GENERAL_PROPERTY) -> bytes:
     raw_name = name.encode() + b"\0"
     fields = struct.pack("<I", len(raw_name)) + raw_name + struct.pack("<I", len(data)) + data
-    return RECORD_HEADER.pack(RECORD_MAGIC, GENERAL_PROPERTY, node, RECORD_HEADER.size + len(fields), 0, 0) + fields
+    return RECORD_HEADER.pack(RECORD_MAGIC, rtype, node, RECORD_HEADER.size + len(fields), 0, 0) + fields
 
 
 #: ``XnCropping`` {XnBool (int) enabled; u16 x, y, width, height}, all zero: cropping off.
@@ -195,10 +195,16 @@ def field_of_view_property(hfov: float, vfov: float) -> tuple[str, bytes]:
     return "xnFOV", struct.pack("<dd", hfov, vfov)
 
 
-def insert_properties(src: str | Path, dst: str | Path, additions: dict[int, list[tuple[str, bytes]]]) -> int:
-    """Copy ``src`` to ``dst`` with general-property records added to streams (by node id), right
-    after each stream's ``NODE_ADDED`` record; every absolute position in the file is shifted.
-    Returns the number of records inserted."""
+def int_property(name: str, value: int) -> tuple[str, bytes, int]:
+    """An integer property (u64), e.g. ``int_property("xnMirror", 1)``, for :func:`insert_properties`."""
+    return name, struct.pack("<Q", value), INT_PROPERTY
+
+
+def insert_properties(src: str | Path, dst: str | Path, additions: dict[int, list[tuple]]) -> int:
+    """Copy ``src`` to ``dst`` with property records — ``(name, data)`` (general) or
+    ``(name, data, record type)`` — added to streams (by node id), right after each stream's
+    ``NODE_ADDED`` record; every absolute position in the file is shifted. Returns the number of
+    records inserted."""
     src, dst = Path(src), Path(dst)
     info = inspect(src)
     inserts: dict[int, bytes] = {}  # original offset of the record the bytes go in front of
@@ -208,7 +214,7 @@ def insert_properties(src: str | Path, dst: str | Path, additions: dict[int, lis
         count = 0
         for node, props in additions.items():
             added = info.streams[node].node_added
-            blob = b"".join(_property_record(node, n, d) for n, d in props)
+            blob = b"".join(_property_record(node, *prop) for prop in props)
             inserts[added.end] = inserts.get(added.end, b"") + blob
             count += len(props)
         points = sorted(inserts)
