@@ -58,18 +58,25 @@ Progress = Callable[[str], None]
 
 
 def point_segment_distances(P: np.ndarray, heads: np.ndarray, tails: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distances (N,S) from points P (N,3) to segments heads→tails (S,3), and the closest points
-    (N,S,3). Zero-length segments are points."""
-    d = tails - heads                                    # (S,3)
-    len2 = (d * d).sum(1)
-    rel = P[:, None, :] - heads[None]                    # (N,S,3)
-    t = np.divide((rel * d[None]).sum(-1), len2, out=np.zeros(rel.shape[:2]), where=len2 > 0)
-    np.clip(t, 0.0, 1.0, out=t)
-    closest = heads[None] + t[..., None] * d[None]
-    return np.linalg.norm(P[:, None, :] - closest, axis=-1), closest
+    """Distances (N,S) from points P (N,3) to segments heads→tails (S,3), and the parameter
+    t ∈ [0,1] (N,S) of each closest point ``heads + t (tails − heads)``. Zero-length segments are
+    points. One pass over (N,3) arrays per segment: no (N,S,3) temporaries."""
+    P = np.asarray(P, dtype=np.float64)
+    dist = np.empty((len(P), len(heads)))
+    param = np.zeros((len(P), len(heads)))
+    for s, (h, tl) in enumerate(zip(heads, tails)):
+        d = tl - h
+        len2 = float(d @ d)
+        rel = P - h
+        if len2 > 0:
+            param[:, s] = np.clip((rel @ d) / len2, 0.0, 1.0)
+            rel -= param[:, s, None] * d
+        dist[:, s] = np.sqrt(np.einsum("ij,ij->i", rel, rel))
+    return dist, param
 
 
 def _nearest_visible(V, bone_dist, bone_point, occluder, tie_tol, use_visibility):
+    # bone_point(vertices, bones) -> (K,3) closest points on those bones
     """Per vertex: the distance to its nearest bone(s) if at least one of them is visible (else
     inf), and the (V,B) indicator of the visible bones tied at that distance. A hidden nearest
     bone is not replaced by a farther visible one (Blender's rule): the vertex then gets no
@@ -78,7 +85,7 @@ def _nearest_visible(V, bone_dist, bone_point, occluder, tie_tol, use_visibility
     tied = bone_dist <= (nearest * (1 + tie_tol))[:, None]
     if occluder is not None:
         vi, bi = np.nonzero(tied & use_visibility[:, None])
-        tied[vi, bi] = occluder.segments_clear(bone_point[vi, bi], V[vi])
+        tied[vi, bi] = occluder.segments_clear(bone_point(vi, bi), V[vi])
     best = np.where(tied.any(1), nearest, np.inf)
     return best, tied
 
@@ -127,16 +134,19 @@ def bone_heat_weights(
     step("distances")
 
     # distance from each vertex to each bone (min over the bone's segments) and the closest point
-    seg_dist, seg_point = point_segment_distances(Vw, heads, tails)
+    seg_dist, seg_t = point_segment_distances(Vw, heads, tails)
     bone_dist = np.full((n, n_bones), np.inf)
-    bone_point = np.zeros((n, n_bones, 3))
-    for s in np.argsort(-seg_dist.mean(0)):   # any order; min wins
-        b = seg_bone[s]
-        closer = seg_dist[:, s] < bone_dist[:, b]
-        bone_dist[closer, b] = seg_dist[closer, s]
-        bone_point[closer, b] = seg_point[closer, s]
+    bone_seg = np.zeros((n, n_bones), dtype=np.int64)       # the segment of each bone nearest each vertex
+    for b in np.unique(seg_bone):
+        segs = np.flatnonzero(seg_bone == b)
+        k = seg_dist[:, segs].argmin(1)
+        bone_seg[:, b] = segs[k]
+        bone_dist[:, b] = seg_dist[np.arange(n), segs[k]]
     has_bone = np.isfinite(bone_dist[0])
-    bone_dist[:, ~has_bone] = np.inf
+
+    def bone_point(vi, bi):
+        s_ = bone_seg[vi, bi]
+        return heads[s_] + seg_t[vi, s_, None] * (tails[s_] - heads[s_])
 
     step("visibility")
     occluder = MeshOccluder(Vw, Fw) if len(Fw) else None
@@ -151,7 +161,7 @@ def bone_heat_weights(
     blind[np.unique(comp[np.isfinite(best)])] = False
     if blind.any():
         redo = blind[comp]
-        b2, t2 = _nearest_visible(Vw[redo], bone_dist[redo], bone_point[redo], None, tie_tol, None)
+        b2, t2 = _nearest_visible(Vw[redo], bone_dist[redo], None, None, tie_tol, None)
         best[redo], tied[redo] = b2, t2
 
     k = tied.sum(1)

@@ -23,8 +23,13 @@ def weld_vertices(V: np.ndarray, F: np.ndarray, tol: float = 1e-6) -> tuple[np.n
     V = np.asarray(V, dtype=np.float64)
     diag = float(np.linalg.norm(V.max(0) - V.min(0))) if len(V) else 1.0
     step = max(tol * diag, np.finfo(float).tiny)
-    keys = np.round((V - V.min(0)) / step).astype(np.int64)
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    cells = np.round((V - V.min(0)) / step).astype(np.int64)
+    extent = cells.max(0) + 1 if len(V) else np.ones(3, np.int64)
+    if np.prod(extent.astype(float)) < 2.0 ** 62:          # one integer per cell: a fast 1-D unique
+        keys = (cells[:, 0] * extent[1] + cells[:, 1]) * extent[2] + cells[:, 2]
+        _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    else:
+        _, first, inverse = np.unique(cells, axis=0, return_index=True, return_inverse=True)
     inverse = inverse.ravel()
     return V[first], inverse[np.asarray(F)], inverse
 

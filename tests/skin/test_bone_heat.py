@@ -50,10 +50,11 @@ def test_threshold_zeroes_small_weights_and_top_influences_renormalise():
 
 
 def test_point_segment_distances():
-    d, closest = point_segment_distances(np.array([[0, 1.0, 0], [2, 0, 0], [-1, 0, 0]]),
-                                         np.array([[0, 0, 0.0]]), np.array([[1, 0, 0.0]]))
+    d, t = point_segment_distances(np.array([[0.5, 1.0, 0], [2, 0, 0], [-1, 0, 0]]),
+                                   np.array([[0, 0, 0.0], [3, 0, 0]]), np.array([[1, 0, 0.0], [3, 0, 0]]))
     np.testing.assert_allclose(d[:, 0], [1, 1, 1])
-    np.testing.assert_allclose(closest[:, 0], [[0, 0, 0], [1, 0, 0], [0, 0, 0]])
+    np.testing.assert_allclose(t[:, 0], [0.5, 1, 0])
+    np.testing.assert_allclose(d[:, 1], [np.hypot(2.5, 1), 1, 4])      # a zero-length segment is a point
 
 
 def test_nearest_bone_hidden_behind_the_surface_is_not_used():
