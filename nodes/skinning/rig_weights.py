@@ -62,6 +62,24 @@ def load_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
 
 
+def _check_same_frame(rig, V: np.ndarray) -> None:
+    """Joints and mesh must share units and frame; weights computed otherwise look plausible
+    and are garbage, so refuse when most joints lie outside the mesh's (padded) bounding box or
+    the skeleton is far smaller or larger than the mesh (a units mistake)."""
+    lo, hi = V.min(0), V.max(0)
+    pad = 0.1 * np.linalg.norm(hi - lo)
+    inside = np.all((rig.rest_positions >= lo - pad) & (rig.rest_positions <= hi + pad), axis=1)
+    ends = np.vstack([rig.rest_positions, rig.rest_tails])
+    ratio = np.linalg.norm(ends.max(0) - ends.min(0)) / max(np.linalg.norm(hi - lo), 1e-12)
+    if len(ends) > 2 and not 0.25 <= ratio <= 2.0:
+        raise UserError(f"{rig.path}: field 'mesh': expected the mesh in the joints' frame and units "
+                        f"(metres); the skeleton spans {ratio:.3g} × the mesh's size")
+    if inside.mean() < 0.5:
+        raise UserError(f"{rig.path}: field 'mesh': expected the mesh in the joints' frame and units "
+                        f"(metres); {int((~inside).sum())} of {len(inside)} joints lie outside its bounds "
+                        f"{np.round(lo, 3).tolist()}..{np.round(hi, 3).tolist()}")
+
+
 def _code_stamp(method: str) -> str:
     """The source of the modules that compute the weights: a new version misses the cache."""
     here = Path(__file__).parent
@@ -127,6 +145,7 @@ def rig_weights(rig, method: str = "heat", *, use_cache: bool = True, force: boo
     V, F = load_mesh(rig.mesh_path)
     if F.size and (F.min() < 0 or F.max() >= len(V)):
         raise UserError(f"{rig.mesh_path}: faces: expected vertex indices in [0, {len(V)})")
+    _check_same_frame(rig, V)
     if method == "heat":
         try:
             dense = bone_heat_weights(V, F, heads, tails, n_bones=rig.n_joints, progress=progress)

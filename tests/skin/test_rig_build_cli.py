@@ -40,3 +40,15 @@ def test_bad_rig_is_one_line_and_exit_2(tmp_path):
     no_mesh = run(str(tmp_path / "rig.yaml"))
     assert no_mesh.returncode == 2 and "Traceback" not in no_mesh.stderr, no_mesh.stderr
     assert "field 'mesh': expected a mesh file" in no_mesh.stderr
+
+
+def test_mesh_in_other_units_than_the_joints_is_refused(tmp_path):
+    text = (REPO / "rigs" / "makehuman" / "rig.yaml").read_text()
+    (tmp_path / "rig.yaml").write_text(text.replace("mesh: body.obj", "mesh: body_dm.obj"))
+    shutil.copy(REPO / "rigs" / "makehuman" / "default_weights.mhw", tmp_path)
+    lines = [("v " + " ".join(f"{10 * float(x):.5f}" for x in l.split()[1:]) if l.startswith("v ") else l)
+             for l in (REPO / "rigs" / "makehuman" / "body.obj").read_text().splitlines()]
+    (tmp_path / "body_dm.obj").write_text("\n".join(lines))     # decimetres, like MakeHuman's own file
+    res = run(str(tmp_path / "rig.yaml"))
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "field 'mesh': expected the mesh in the joints' frame and units" in res.stderr
