@@ -82,7 +82,7 @@ class DualQuaternionSkinner:
 
     @staticmethod
     def _rotate(x0, y0, z0, w0, s, P):
-        """v + s/1 · q_v × (q_v × v + w v), i.e. v rotated by the unnormalised quaternion, s = 2/|q|²."""
+        """v + s · q_v × (q_v × v + w v): v rotated by the unnormalised quaternion (w, q_v), s = 2/|q|²."""
         px, py, pz = P
         cx = y0 * pz - z0 * py + w0 * px
         cy = z0 * px - x0 * pz + w0 * py
