@@ -12,10 +12,11 @@ reopened every ``reconnect`` seconds; a recording ends the node (status 0) unles
 from __future__ import annotations
 
 import math
+import time
 
 import messages as msg
 from nodes.openni2 import nite
-from nodes.openni2.device import Frame, Sensor, StampClock, parse_mode, parse_uri
+from nodes.openni2.device import Frame, Sensor, StampClock, check_recording, parse_mode, parse_uri
 from nodes.openni2.reader import SensorReader
 from nodes.runtime import Node, Parameter, UserError
 from nodes.runtime.paths import resolve
@@ -36,6 +37,9 @@ class SensorOpenNI2Node(Node):
                   description="recordings: speed factor; 0 = as fast as read, without skipping frames"),
         Parameter("loop", bool, False, description="recordings: play again from the start at the end"),
         Parameter("exit_at_end", bool, True, description="recordings: exit when done"),
+        Parameter("wait_for", list, [], description="recordings: start playing once these of the node's topics "
+                                                    "have a subscriber (e.g. [/depth])"),
+        Parameter("wait_timeout", float, 10.0, range=(0.0, 3600.0), description="recordings: play anyway after (s)"),
         Parameter("reconnect", float, 1.0, range=(0.05, 60.0), description="live devices: seconds between reopen attempts"),
         Parameter("frame_id", str, "camera", description="frame_id of the images"),
     ]
@@ -45,6 +49,7 @@ class SensorOpenNI2Node(Node):
         target = parse_uri(p.uri)
         if target.kind == "file":
             target = parse_uri(str(resolve(p.uri, "recording")))
+            check_recording(target.label)
         fov = None
         if p.fov:
             if len(p.fov) != 2 or not all(isinstance(v, (int, float)) and 0 < v < 180 for v in p.fov):
@@ -72,12 +77,35 @@ class SensorOpenNI2Node(Node):
             on_items=lambda items: self.call_soon_threadsafe(self.on_items, items),
             on_end=lambda: self.call_soon_threadsafe(self.on_end),
             on_fatal=lambda err: self.call_soon_threadsafe(self.on_fatal, err),
+            on_reopen=lambda: self.call_soon_threadsafe(self.clock.reset),
             log=self.log, retry=p.reconnect)
+        waiting = [self.resolve_topic(t) for t in p.wait_for] if sensor.is_file else []
+        unknown = [t for t in waiting if t not in self._publishers or t == "/diagnostics"]
+        if unknown:
+            raise UserError(f"parameter 'wait_for': {unknown[0]} is not a topic of this node "
+                            f"(it publishes {', '.join(t for t in self._publishers if t != '/diagnostics')})")
+        if waiting:
+            self._wait_deadline = time.monotonic() + p.wait_timeout
+            self._wait_timer = self.timer(0.01, lambda: self._start_when_subscribed(waiting))
+        else:
+            self._start_reader()
+
+    def _start_when_subscribed(self, topics: list[str]) -> None:
+        ready = all(self._publishers[t].subscriber_count > 0 for t in topics)
+        if ready or time.monotonic() > self._wait_deadline:
+            self._wait_timer.cancel()
+            if not ready:
+                self.log.warning("no subscriber on %s after %.1f s; playing anyway", ", ".join(topics),
+                                 self.params.wait_timeout)
+            self._start_reader()
+
+    def _start_reader(self) -> None:
+        sensor = self.sensor
         self.reader.start()
-        self.diagnostics_extra.update(uri=target.label, fov_assumed=sensor.fov_assumed,
+        self.diagnostics_extra.update(uri=self.reader.label, fov_assumed=bool(sensor.fov_assumed),
                                       skeleton="nite2" if self.skeleton_pub else "none")
         k = sensor.intrinsics["depth"]
-        self.log.info("%s: depth %s fx=%.1f fy=%.1f cx=%.1f cy=%.1f", target.label,
+        self.log.info("%s: depth %s fx=%.1f fy=%.1f cx=%.1f cy=%.1f", self.reader.label,
                       "from a recording" if sensor.is_file else "live", k.fx, k.fy, k.cx, k.cy)
 
     def on_items(self, items: list) -> None:
@@ -110,5 +138,5 @@ class SensorOpenNI2Node(Node):
 
     def teardown(self) -> None:
         reader = getattr(self, "reader", None)
-        if reader is not None and not reader.stop(timeout=3.0):
+        if reader is not None and reader.started and not reader.stop(timeout=3.0):
             self.log.warning("%s: OpenNI2 did not return within 3 s; leaving its thread behind", reader.label)

@@ -108,6 +108,18 @@ def parse_mode(text: str) -> tuple[int, int, int] | None:
     return int(m[1]), int(m[2]), int(m[3] or 0)
 
 
+def check_recording(path: str) -> oni_file.OniInfo:
+    """The recording's streams, or :class:`UserError` if OpenNI2 cannot play it (see ``oni_file``)."""
+    info = oni_file.inspect(path)
+    if not info.playable:
+        names = ", ".join(s.name for s in info.streams.values() if not s.has_cropping)
+        raise UserError(
+            f"{path}: stream {names} lacks the 'xnCropping' property, so OpenNI2's file player would "
+            f"deliver no frame (an OpenNI2 bug with recordings of devices without cropping, such as the "
+            f"Dummy device); fix a copy with: depthpuppet oni repair {path} -o fixed.oni")
+    return info
+
+
 @dataclass
 class Frame:
     """One frame copied out of OpenNI2 (the copy the node publishes)."""
@@ -165,7 +177,7 @@ class Sensor:
         self.intrinsics: dict[str, Intrinsics] = {}
         self.frame_counts: dict[str, int] = {}
         self.mirror: dict[str, bool] = {}   # per sensor: images arrive mirrored (flipped back on copy)
-        self.fov_assumed = False
+        self.fov_assumed: dict[str, bool] = {}  # sensor -> the nominal FOV had to be assumed
         self.last_index: dict[str, int] = {}
 
     @property
@@ -181,13 +193,7 @@ class Sensor:
         ni = library.openni2()
         t = self.target
         if t.kind == "file":
-            info = oni_file.inspect(t.label)
-            if not info.playable:
-                names = ", ".join(s.name for s in info.streams.values() if not s.has_cropping)
-                raise UserError(
-                    f"{t.label}: stream {names} lacks the 'xnCropping' property, so OpenNI2's file player would "
-                    f"deliver no frame (an OpenNI2 bug with recordings of devices without cropping, such as the "
-                    f"Dummy device); fix a copy with: depthpuppet oni repair {t.label} -o fixed.oni")
+            check_recording(t.label)
         uri = t.uri
         if t.kind == "any":
             live = list_devices()
@@ -269,11 +275,11 @@ class Sensor:
             pass
         if self.fov_override:
             return self.fov_override
-        self.fov_assumed = True
-        if self.log:
+        if self.log and not self.fov_assumed.get(sensor):
             self.log.warning("%s: %s stream reports no field of view; assuming the PS1080 nominal %.1f°×%.1f° "
                              "(set parameter 'fov' to the sensor's)", self.target.label, sensor,
                              *map(math.degrees, NOMINAL_FOV))
+        self.fov_assumed[sensor] = True
         return NOMINAL_FOV
 
     def _set_mode(self, stream, sensor: str) -> None:
@@ -354,17 +360,28 @@ class Sensor:
 class StampClock:
     """Maps a device clock (µs since the device started, or since a recording began) to Unix time:
     anchored at the first frame, re-anchored when the device clock jumps back by more than
-    ``jump`` seconds (a reconnect, a looped recording). Depth and colour share one clock, so their
-    small ordering differences do not re-anchor it."""
+    ``jump`` seconds (a looped recording) or on :meth:`reset` (a reopened device). Depth and
+    colour share one clock, so their small ordering differences do not re-anchor it. Stamps never
+    go backwards: a new anchor falls at least one ``period`` after the last stamp (a recording
+    played faster than real time runs ahead of the wall clock)."""
 
-    def __init__(self, jump: float = 1.0) -> None:
+    def __init__(self, jump: float = 0.25, period: float = 1 / 30) -> None:
         self._offset: float | None = None
-        self._last = -1
+        self._last_us = -1
+        self._last_stamp = -math.inf
         self._jump_us = jump * 1e6
+        self._period = period
+
+    def reset(self) -> None:
+        """Anchor again at the next frame (the device was reopened: its clock restarted)."""
+        self._offset = None
 
     def stamp(self, timestamp_us: int) -> float:
-        if self._offset is None or timestamp_us < self._last - self._jump_us:
-            self._offset = time.time() - timestamp_us * 1e-6
-            self._last = timestamp_us
-        self._last = max(self._last, timestamp_us)
-        return self._offset + timestamp_us * 1e-6
+        t = timestamp_us * 1e-6
+        if self._offset is None or timestamp_us < self._last_us - self._jump_us:
+            self._offset = max(time.time(), self._last_stamp + self._period) - t
+            self._last_us = timestamp_us
+        self._last_us = max(self._last_us, timestamp_us)
+        stamp = self._offset + t
+        self._last_stamp = max(self._last_stamp, stamp)
+        return stamp

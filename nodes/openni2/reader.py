@@ -36,8 +36,10 @@ class SensorReader:
 
     def __init__(self, source: Source, label: str, on_items: Callable[[list], None],
                  on_end: Callable[[], None], on_fatal: Callable[[UserError], None],
-                 log: logging.Logger, silence: float = LIVE_SILENCE, retry: float = 1.0) -> None:
+                 log: logging.Logger, silence: float = LIVE_SILENCE, retry: float = 1.0,
+                 on_reopen: Callable[[], None] = lambda: None) -> None:
         self.source, self.label = source, label
+        self.on_reopen = on_reopen
         self.on_items, self.on_end, self.on_fatal, self.log = on_items, on_end, on_fatal, log
         self.silence, self.retry = silence, retry
         self.reconnects = 0
@@ -61,6 +63,10 @@ class SensorReader:
         if self._thread.is_alive() and self._thread is not threading.current_thread():
             self._thread.join(timeout)
         return not self._thread.is_alive()
+
+    @property
+    def started(self) -> bool:
+        return self._thread.ident is not None
 
     @property
     def alive(self) -> bool:
@@ -119,6 +125,7 @@ class SensorReader:
                     self.log.warning("%s: reconnect failed (%s); still trying", self.label, e)
                 continue
             self.reconnects += 1
+            self.on_reopen()
             self.log.info("%s: reconnected after %d attempt(s)", self.label, attempt)
             return True
         return False

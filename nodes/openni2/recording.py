@@ -115,7 +115,7 @@ def oni_to_bag(oni: str | Path, bag: str | Path, color: bool = True, start: floa
                                                             stamp=stamp), stamp)
                 bar.update(len(got))
             writer.close({"source": str(oni), "converter": "depthpuppet oni convert",
-                          "fov_assumed": str(sensor.fov_assumed).lower()})
+                          "fov_assumed": str(bool(sensor.fov_assumed)).lower()})
     finally:
         sensor.close()
     if counts["depth"] == 0:
