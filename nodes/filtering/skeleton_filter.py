@@ -39,7 +39,7 @@ from .sensor_confidence import gate_scale
 class SkeletonFilterConfig:
     window: int = 15
     lag: int = 4
-    delta: float = 10.0
+    delta: float = 2.0
     predict_delta: float = 0.5     # smoothness of the one-step prediction the gate compares with
     warmup: int = 3                # frames after a reset during which the gate is ``warmup_scale`` wider
     warmup_scale: float = 5.0

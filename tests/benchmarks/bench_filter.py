@@ -8,8 +8,10 @@ read → exact NiTE-15 positions at 30 Hz (the truth) → the bag importer's sen
 (nodes.bag.sensor_model.simulate: fitted jitter, bone wobble, 2 % labelled wrong frames) → the
 method under test on the positions → retarget (nodes.retarget, MakeHuman rig, method absolute) →
 forward kinematics (nodes.forward_kinematics). Errors are against the truth put through the same
-retarget. Evaluation seeds (100, 101, …) differ from the seeds our defaults were tuned on (0–9)
-and from those the baselines' free parameters are tuned on here (1000, 1001).
+retarget (its foot-contact fix off, so that root translation reflects the filter, not the contact
+state machine). Evaluation seeds (200, 201, …) differ from the seeds our defaults were tuned on
+(outlier gate: 0–9; Δ: 100) and from those the baselines' free parameters are tuned on here
+(1000, 1001).
 
 Real data: CAD-60 0512172825 (standing still) and 0512164529 (brushing teeth); no truth, so
 jitter (mean ‖second difference‖), the fraction of frames flagged and the lag against raw.
@@ -118,7 +120,7 @@ def effective_lag(y, reference, max_shift=10.0, step=0.25):
 
 
 def retarget_all(rig, x, conf):
-    rt = Retargeter(rig)
+    rt = Retargeter(rig, contact_fix=False)
     rots, roots = [], []
     for t in range(len(x)):
         r = rt.step(x[t], conf[t], t / RATE)
@@ -145,14 +147,15 @@ def load_clips():
             clip = read_bvh(p)
             truth = bvh_positions_nite15(clip)[::downsample_step(clip.frame_time, RATE)]
         except Exception as e:  # noqa: BLE001 — reported in the table
-            skipped[f"{p.parent.name}/{p.name}"] = str(e).split(":")[-2].strip() if ":" in str(e) else str(e)
+            text = str(e)
+            skipped[f"{p.parent.name}/{p.name}"] = text if len(text) < 160 else text[:157] + "…"
             continue
         clips[f"{p.parent.name}/{p.stem}"] = truth
     return clips, skipped
 
 
 def tune_baselines(clips, seeds):
-    """One Euro (min cutoff, β) and the paper's σ, each chosen on the tuning seeds."""
+    """One Euro (min cutoff, β), the paper's σ (best F1) and Δ (least error), on the tuning seeds."""
     takes = [(truth, simulate(truth, RATE, s)) for truth in clips.values() for s in seeds]
     best_oe = (np.inf, None)
     for mincutoff in (0.5, 1.0, 2.0, 4.0, 8.0):
@@ -176,7 +179,13 @@ def tune_baselines(clips, seeds):
         f1 = 2 * tp / max(2 * tp + fp + fn, 1)
         if f1 > best_sigma[0]:
             best_sigma = (f1, sigma)
-    return best_oe[1], best_sigma[1]
+    best_delta = (np.inf, None)
+    for delta in (1.0, 2.0, 5.0, 10.0, 30.0, 100.0):
+        e = np.mean([position_error(run_paper_offline(take.positions, take.confidence, None, best_sigma[1],
+                                                      delta=delta)[0], truth).mean() for truth, take in takes])
+        if e < best_delta[0]:
+            best_delta = (e, delta)
+    return best_oe[1], best_sigma[1], best_delta[1]
 
 
 # --------------------------------------------------------------------------- report helpers
@@ -214,8 +223,9 @@ def main() -> int:
     print(f"clips: {', '.join(f'{k} ({len(v)} frames)' for k, v in clips.items())}")
     for k, why in skipped.items():
         print(f"skipped {k}: {why}")
-    (oe_min, oe_beta), sigma = tune_baselines(clips, (1000, 1001))
-    print(f"tuned on seeds 1000-1001: One Euro min cutoff {oe_min} Hz, β {oe_beta}; paper variance σ {sigma} m²\n")
+    (oe_min, oe_beta), sigma, paper_delta = tune_baselines(clips, (1000, 1001))
+    print(f"tuned on seeds 1000-1001: One Euro min cutoff {oe_min} Hz, β {oe_beta}; "
+          f"paper: variance σ {sigma} m² over 5-frame windows, Δ {paper_delta}\n")
     rig = load_rig(REPO / "rigs" / "makehuman" / "rig.yaml")
 
     methods = {
@@ -224,10 +234,10 @@ def main() -> int:
         "Holt v2": lambda x, c, s: run_holt(x, c, s, "v2"),
         "One Euro default": lambda x, c, s: run_one_euro(x, c, s),
         f"One Euro tuned ({oe_min}, {oe_beta})": lambda x, c, s: run_one_euro(x, c, s, oe_min, oe_beta),
-        "paper offline (whole take)": lambda x, c, s: run_paper_offline(x, c, s, sigma),
+        "paper offline (whole take)": lambda x, c, s: run_paper_offline(x, c, s, sigma, delta=paper_delta),
         **{f"ours lag {L}": (lambda L: lambda x, c, s: run_ours(x, c, s, L))(L) for L in LAGS},
     }
-    seeds = list(range(100, 100 + args.seeds))
+    seeds = list(range(200, 200 + args.seeds))
     det = {name: Counter() for name in ("ours lag 4", "paper offline (whole take)")}
     missed_at_start = 0
     pos_err = defaultdict(list)
@@ -325,7 +335,7 @@ def main() -> int:
         stamps = take.stamps - take.stamps[0]
         for mname, run in methods.items():
             if mname.startswith("paper"):
-                y, _, flagged, lag = run_paper_offline(x, conf, stamps, sigma)
+                y, _, flagged, lag = run_paper_offline(x, conf, stamps, sigma, delta=paper_delta)
             else:
                 y, _, flagged, lag = run(x, conf, stamps)
             j = second_difference(y).ravel() * 1e3
