@@ -51,9 +51,10 @@ def hands_inside_torso(P: np.ndarray, lateral: float = TORSO_LATERAL, depth: flo
     return _torso_coords(P, P[list(HANDS)], lateral, depth)[0]
 
 
-def push_hands_out_of_torso(P: np.ndarray, lateral: float = TORSO_LATERAL,
-                            depth: float = TORSO_DEPTH) -> tuple[np.ndarray, np.ndarray]:
-    """Copy of ``P`` with hands inside the torso moved radially onto its surface; (2,) moved mask."""
+def push_hands_out_of_torso(P: np.ndarray, lateral: float = TORSO_LATERAL, depth: float = TORSO_DEPTH,
+                            margin: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Copy of ``P`` with hands inside the torso moved radially onto its surface (times
+    ``margin``); (2,) moved mask."""
     hands = P[list(HANDS)]
     inside, centre, ex, ez, x, z, rho2 = _torso_coords(P, hands, lateral, depth)
     if not inside.any():
@@ -64,7 +65,7 @@ def push_hands_out_of_torso(P: np.ndarray, lateral: float = TORSO_LATERAL,
     on_axis = rho2 < 1e-12
     x = np.where(on_axis, 0.0, x)
     z = np.where(on_axis, depth, z)
-    scale = np.where(on_axis, 1.0, scale) * (1.0 + 1e-6)
+    scale = np.where(on_axis, 1.0, scale) * (margin + 1e-6)
     moved = centre + (scale * x)[:, None] * ex + (scale * z)[:, None] * ez
     for k, j in enumerate(HANDS):
         if inside[k]:

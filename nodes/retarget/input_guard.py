@@ -73,6 +73,9 @@ class InputGuard:
             else:
                 out[known] = self.last[known]
                 flags[known] |= msg.FLAG_HELD
-            if not known[bad].all():
+            # A low-confidence joint that never had a good value: its own value beats nothing.
+            first = bad & ~known & valid
+            out[first] = P[first]
+            if not (known | first)[bad].all():
                 return out, flags, False
         return out, flags, True

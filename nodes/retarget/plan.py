@@ -3,7 +3,7 @@
 Sensor points are indexed as in ``messages.joint_sets.NITE15_JOINTS`` plus ``PELVIS`` = 15 (the
 midpoint of the hips). Every driven rig bone is solved in one of four ways (ALGORITHMS.md §1):
 
-* ``root`` — the pelvis frame: hip line R_HIP→L_HIP, secondary PELVIS→TORSO;
+* ``root`` — the pelvis frame: PELVIS→NECK, with the hip line R_HIP→L_HIP for its heading;
 * ``chest`` — TORSO→NECK with the shoulder line fixing its twist;
 * ``limb`` — upper arm / thigh (bend plane fixes the twist) with its forearm / shin (a hinge about
   the same bend normal);
@@ -34,6 +34,17 @@ LIMBS = (
 #: Straight-limb fallback: below BEND_LOW the bend plane is ignored, above BEND_HIGH it is trusted
 #: (|cos| > 0.925 ≈ 22° is where the cross product stops being a reliable axis).
 BEND_LOW_DEG, BEND_HIGH_DEG = 8.0, 22.0
+#: ... and the middle joint must stand clear of the line through the outer two by more than the
+#: sensor's noise (raw Kinect SDK knees and elbows wander by centimetres): trust from 2 to 5 cm.
+BEND_OFFSET_LOW_M, BEND_OFFSET_HIGH_M = 0.02, 0.05
+#: A limb's twist turns at most this fast (deg/s): real forearm/upper-arm twist stays below it in
+#: everyday motion; a bend plane that swings faster is noise, and a flip would be 180° in a frame.
+TWIST_RATE_MAX_DEG_S = 540.0
+#: Knees only bend backwards: a measured bend plane turned more than 90° from the reference is a
+#: hyperextended (or noisy, nearly straight) knee, not a thigh twisted round; hip rotation is
+#: limited to ±60° about the thigh. Shoulders are left free (their twist range is ~±90° and the
+#: swing reference is not anatomical neutral).
+LEG_TWIST_MAX_DEG = 60.0
 #: Joint-limit cones (ALGORITHMS.md §1): centre flexion (deg, around the bend normal) and half-angle.
 #: The neck gets 60° rather than the 45° quoted there: CMU subject 131 reaches 58° (131_02).
 DEFAULT_LIMITS = {"arm": (75.0, 80.0), "leg": (65.0, 70.0), "neck": (0.0, 60.0)}
@@ -84,7 +95,9 @@ def build_plan(rig: Rig, camera_up=(0.0, 1.0, 0.0), limits: bool = True) -> Plan
         return UserError(f"{rig.path}: field 'drive': {what}")
 
     root = rig.root
-    root_F0, _ = frame((pos["L_HIP"] - pos["R_HIP"])[None], (pos["TORSO"] - pos["PELVIS"])[None])
+    # The pelvis frame: primary PELVIS->NECK (long, so robust to the centimetres of noise raw
+    # Kinect hips have), the hip line fixing its heading.
+    root_F0, _ = frame((pos["NECK"] - pos["PELVIS"])[None], (pos["L_HIP"] - pos["R_HIP"])[None])
     chest = by_bone[("TORSO", "NECK")]
     if np.linalg.norm(pos["TORSO"] - heads[chest]) > 1e-6:
         raise err(f"TORSO must be the head of {names[chest]!r} (the joint driven by [TORSO, NECK])")
@@ -114,7 +127,9 @@ def build_plan(rig: Rig, camera_up=(0.0, 1.0, 0.0), limits: bool = True) -> Plan
         F0l, _ = frame(r2[None], n0[None])
         ref = chest if kind == "arm" else root
         plan.limbs.append(dict(upper=ju, lower=jl, a=NITE[a], b=NITE[b], c=NITE[c], r1=r1, r2=r2,
-                               n0=n0, F0u=F0u[0], F0l=F0l[0], ref=ref, kind=kind))
+                               n0=n0, F0u=F0u[0], F0l=F0l[0], ref=ref, kind=kind,
+                               fold=kind == "leg",
+                               twist_max=np.radians(LEG_TWIST_MAX_DEG) if kind == "leg" else np.pi))
         plan.sensor_of_joint[ju] = (NITE[a], NITE[b], NITE[c])
         plan.sensor_of_joint[jl] = (NITE[b], NITE[c])
         if limits:

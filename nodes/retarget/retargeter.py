@@ -81,7 +81,9 @@ class Retargeter:
         for j, pts in self.plan.sensor_of_joint.items():
             self._deps[j, list(pts)] = True
         self._feet_joints = [f[2] for f in self.plan.foot_landmarks]
-        self._hand_joints = [j for j in range(J) if self._deps[j, NITE["L_HAND"]] or self._deps[j, NITE["R_HAND"]]]
+        names = msg.joint_sets.NITE15_JOINTS + ("PELVIS",)
+        self._lm_carrier = np.array([rig.landmarks[n].joint for n in names])
+        self._lm_offset = np.array([rig.landmarks[n].position for n in names]) - rig.rest_positions[self._lm_carrier]
         self.reset()
 
     def reset(self) -> None:
@@ -125,12 +127,32 @@ class Retargeter:
             flags16[NITE["L_HAND"]] |= msg.FLAG_CONSTRAINED * pushed[0]
             flags16[NITE["R_HAND"]] |= msg.FLAG_CONSTRAINED * pushed[1]
 
-        solve = solve_absolute if self.method == "absolute" else solve_paper
-        G, _ = solve(plan, Pc, self.state)
-        L = np.swapaxes(G[self._parents_safe], -1, -2) @ G
-        L[self._is_root] = G[self._is_root]
-        constrained = apply_joint_limits(L, plan.limits) if plan.limits else []
-        G, pos = global_rotations_positions(plan.parents, self.rig.rest_positions, local_matrices=L)
+        twist_before = self.state.twist.copy()
+        L, G, pos, constrained = self._solve(Pc, dt)
+        if self.hand_constraint:
+            # The character has its own proportions: its hands can end up inside its torso even
+            # when the performer's were outside. Push them out on the character and re-solve.
+            lm = self._landmarks(G, pos)
+            lm_out, inside = push_hands_out_of_torso(lm, *self.torso)
+            if inside.any():
+                hands, elbows = [NITE["L_HAND"], NITE["R_HAND"]], [NITE["L_ELBOW"], NITE["R_ELBOW"]]
+                fore = np.linalg.norm(lm[hands] - lm[elbows], axis=1)
+                for _ in range(12):     # onto the torso surface and back onto the forearm's sphere
+                    d = lm_out[hands] - lm[elbows]
+                    lm_out[hands] = lm[elbows] + fore[:, None] * d / np.maximum(
+                        np.linalg.norm(d, axis=1), 1e-9)[:, None]
+                    lm_out, again = push_hands_out_of_torso(lm_out, *self.torso, margin=1.02)
+                    if not again.any():
+                        break
+                Pc = Pc.copy()
+                for k, (j, e) in enumerate(zip(hands, elbows)):
+                    if inside[k]:
+                        d = lm_out[j] - lm[e]
+                        Pc[j] = Pc[e] + np.linalg.norm(Pc[j] - Pc[e]) * d / max(np.linalg.norm(d), 1e-9)
+                        flags16[j] |= msg.FLAG_CONSTRAINED
+                self.state.twist[:] = twist_before
+                L, G, pos, constrained = self._solve(Pc, dt)
+                pushed |= inside
 
         translation, contact = self._root_translation(P, G, pos)
         pos += translation
@@ -153,6 +175,25 @@ class Retargeter:
             contact=contact.copy(), hands_pushed=pushed)
         self._last_result = result
         return result
+
+    def _solve(self, Pc: np.ndarray, dt: float):
+        """Local rotations (after joint limits), global rotations, joint positions (root at rest),
+        constrained joints."""
+        plan = self.plan
+        if self.method == "absolute":
+            G, _ = solve_absolute(plan, Pc, self.state, dt)
+        else:
+            G, _ = solve_paper(plan, Pc, self.state)
+        L = np.swapaxes(G[self._parents_safe], -1, -2) @ G
+        L[self._is_root] = G[self._is_root]
+        constrained = apply_joint_limits(L, plan.limits) if plan.limits else []
+        G, pos = global_rotations_positions(plan.parents, self.rig.rest_positions, local_matrices=L)
+        return L, G, pos, constrained
+
+    def _landmarks(self, G: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        """(16, 3) the character's sensor landmarks in the posed rig (character frame)."""
+        c = self._lm_carrier
+        return pos[c] + np.einsum("nij,nj->ni", G[c], self._lm_offset)
 
     def _held(self, pflags: np.ndarray) -> RetargetResult:
         """No usable input: repeat the last pose (or the rest pose), flagged as held."""

@@ -6,7 +6,8 @@ driven bone's from→to landmark direction on the character equals the sensor's.
 
 * :func:`solve_absolute` — per frame, path independent (ALGORITHMS.md §1 (b)): the root from the
   pelvis frame, the chest from TORSO→NECK and the shoulder line, each limb from its bend plane
-  (upper bone) and a hinge about the same normal (lower bone); when a limb is nearly straight
+  (upper bone), the lower bone swinging minimally from the upper (a hinge about the bend normal);
+  when a limb is nearly straight
   (bend < 22°) the bend normal is blended towards the last trusted twist, which itself starts as
   the parent's swing frame — so no NaN and no flip. Spine, neck and clavicles swing minimally
   from their parent.
@@ -22,15 +23,17 @@ import numpy as np
 
 from messages.joint_sets import J as NITE
 
-from .plan import BEND_HIGH_DEG, BEND_LOW_DEG, PELVIS, Plan
+from .plan import (BEND_HIGH_DEG, BEND_LOW_DEG, BEND_OFFSET_HIGH_M, BEND_OFFSET_LOW_M, PELVIS,
+                   TWIST_RATE_MAX_DEG_S, Plan)
 from .rotations import cross, dot, frame, min_rotation, unit
 
 _LOW, _HIGH = np.radians(BEND_LOW_DEG), np.radians(BEND_HIGH_DEG)
-# Root and chest frames: primary (R_HIP->L_HIP, TORSO->NECK), secondary (PELVIS->TORSO, shoulders).
-_PRIMARY_FROM = np.array([NITE["R_HIP"], NITE["TORSO"]])
-_PRIMARY_TO = np.array([NITE["L_HIP"], NITE["NECK"]])
-_SECONDARY_FROM = np.array([PELVIS, NITE["R_SHOULDER"]])
-_SECONDARY_TO = np.array([NITE["TORSO"], NITE["L_SHOULDER"]])
+_RATE = np.radians(TWIST_RATE_MAX_DEG_S)
+# Root and chest frames: primary (PELVIS->NECK, TORSO->NECK), secondary (hip line, shoulder line).
+_PRIMARY_FROM = np.array([PELVIS, NITE["TORSO"]])
+_PRIMARY_TO = np.array([NITE["NECK"], NITE["NECK"]])
+_SECONDARY_FROM = np.array([NITE["R_HIP"], NITE["R_SHOULDER"]])
+_SECONDARY_TO = np.array([NITE["L_HIP"], NITE["L_SHOULDER"]])
 
 
 class SolverState:
@@ -47,7 +50,9 @@ class SolverState:
         self.r1 = np.array([d["r1"] for d in plan.limbs])
         self.n0 = np.array([d["n0"] for d in plan.limbs])
         self.F0uT = np.array([d["F0u"].T for d in plan.limbs])
-        self.F0lT = np.array([d["F0l"].T for d in plan.limbs])
+        self.r2 = np.array([d["r2"] for d in plan.limbs])
+        self.fold = np.array([d["fold"] for d in plan.limbs])
+        self.twist_max = np.array([d["twist_max"] for d in plan.limbs])
         self.stages = _swing_stages(plan)
 
     def reset(self) -> None:
@@ -110,15 +115,24 @@ def _follow_and_swing(G: np.ndarray, P: np.ndarray, state: SolverState) -> None:
         G[s["joint"]] = Gp @ min_rotation(s["r_hat"], local_dir)
 
 
-def solve_absolute(plan: Plan, P: np.ndarray, state: SolverState) -> tuple[np.ndarray, np.ndarray]:
-    """(J, 3, 3) global rotations, and the (4,) bend angles of the limbs (radians)."""
+def _smoothstep(x, lo, hi):
+    t = np.clip((x - lo) / (hi - lo), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def solve_absolute(plan: Plan, P: np.ndarray, state: SolverState, dt: float = 1 / 30
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(J, 3, 3) global rotations, and the (4,) bend angles of the limbs (radians). ``dt`` (s)
+    bounds how far a limb's twist may turn since the last frame."""
     G = np.empty((plan.n_joints, 3, 3))
     F, _ = frame(P[_PRIMARY_TO] - P[_PRIMARY_FROM], P[_SECONDARY_TO] - P[_SECONDARY_FROM])
     G[plan.root] = F[0] @ plan.root_F0.T
     G[plan.chest] = F[1] @ plan.chest_F0.T
 
-    d1, _ = unit(P[state.lb] - P[state.la])
-    d2, _ = unit(P[state.lc] - P[state.lb])
+    v1 = P[state.lb] - P[state.la]
+    v2 = P[state.lc] - P[state.lb]
+    d1, _ = unit(v1)
+    d2, _ = unit(v2)
     Pref = G[state.lref]
     r1w = np.einsum("nij,nj->ni", Pref, state.r1)
     n_ref = np.einsum("nij,nj->ni", min_rotation(r1w, d1) @ Pref, state.n0)
@@ -126,16 +140,22 @@ def solve_absolute(plan: Plan, P: np.ndarray, state: SolverState) -> tuple[np.nd
     bend = np.arctan2(sin_b, dot(d1, d2))
     phi_meas = np.arctan2(dot(cross(n_ref, n_meas), d1),
                           dot(n_ref, n_meas))
-    t = np.clip((bend - _LOW) / (_HIGH - _LOW), 0.0, 1.0)
-    w = t * t * (3.0 - 2.0 * t)
+    folded = state.fold & (np.abs(phi_meas) > 0.5 * np.pi)      # knee bent the other way
+    phi_meas = np.where(folded, phi_meas - np.copysign(np.pi, phi_meas), phi_meas)
+    # Distance of the middle joint from the line through the outer two.
+    offset = np.sqrt((cross(v1, v2) ** 2).sum(axis=1)) / np.maximum(np.sqrt(((v1 + v2) ** 2).sum(axis=1)), 1e-9)
+    w = _smoothstep(bend, _LOW, _HIGH) * _smoothstep(offset, BEND_OFFSET_LOW_M, BEND_OFFSET_HIGH_M)
     delta = np.angle(np.exp(1j * (phi_meas - state.twist)))
-    phi = state.twist + w * delta
-    state.twist = np.angle(np.exp(1j * phi))
+    step = np.clip(w * delta, -_RATE * dt, _RATE * dt)
+    phi = np.clip(state.twist + step, -state.twist_max, state.twist_max)
+    state.twist = phi
     n_used = np.cos(phi)[:, None] * n_ref + np.sin(phi)[:, None] * cross(d1, n_ref)
     Fu, _ = frame(d1, n_used)
-    Fl, _ = frame(d2, n_used)
-    G[state.lup] = Fu @ state.F0uT
-    G[state.llo] = Fl @ state.F0lT
+    Gu = Fu @ state.F0uT
+    G[state.lup] = Gu
+    # The lower bone swings minimally from where the upper bone carries it: a pure hinge about
+    # the bend normal when that normal is the measured one, and no spurious twist when it is not.
+    G[state.llo] = min_rotation(np.einsum("nij,nj->ni", Gu, state.r2), d2) @ Gu
     _follow_and_swing(G, P, state)
     return G, bend
 

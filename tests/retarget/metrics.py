@@ -114,14 +114,45 @@ def _plan(rig: Rig):
     return build_plan(rig)
 
 
-def twist_jumps(results, joints, threshold_deg: float = 90.0) -> int:
-    """Frames where some bone's rotation turns by more than ``threshold_deg`` about the bone's
-    own axis in one frame (a *flipped limb*: no real limb twists ~2700°/s)."""
+def rotation_jumps(results, joints, bone_dirs_rest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame transition and bone: (twist, swing) in degrees of the frame-to-frame change of
+    each bone's global rotation — twist about the bone's own axis, swing of its direction."""
+    from scipy.spatial.transform import Rotation
     G = np.array([r.global_rotations for r in results])[:, joints]        # (T, K, 3, 3)
     rel = G[1:] @ np.swapaxes(G[:-1], -1, -2)                               # frame-to-frame
-    from scipy.spatial.transform import Rotation
-    rv = Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec().reshape(rel.shape[:-2] + (3,))
-    return int((np.degrees(np.linalg.norm(rv, axis=-1)) > threshold_deg).any(axis=1).sum())
+    q = Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_quat(scalar_first=True).reshape(rel.shape[:-2] + (4,))
+    axis = np.einsum("tkij,kj->tki", G[1:], bone_dirs_rest)                 # current bone axes
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    along = (q[..., 1:] * axis).sum(-1)
+    twist = np.degrees(2 * np.arctan2(np.abs(along), np.abs(q[..., 0])))
+    d_prev = np.einsum("tkij,kj->tki", G[:-1], bone_dirs_rest)
+    swing = angle_deg(d_prev, axis)
+    return twist, swing
+
+
+def flipped_limb_frames(rig: Rig, results, stamps: np.ndarray, rate_deg_s: float = 2700.0,
+                        glitch_deg_s: float = 1350.0) -> dict[str, int]:
+    """Counts over frame transitions:
+
+    * ``flips`` — a *flipped limb*: some limb bone twists about its own axis faster than
+      ``rate_deg_s`` (90° within one 30 Hz frame; no real limb twists that fast, a bend-plane
+      flip is 180° in one frame) in a transition without a glitch;
+    * ``glitches`` — some limb bone's *direction* moves faster than ``glitch_deg_s`` (45° in one
+      30 Hz frame: the sensor's joint jumped, e.g. a knee snapping from straight to folded);
+    * ``twist_in_glitches`` — transitions with a glitch where some bone also twists that fast.
+    """
+    from nodes.retarget.plan import build_plan
+    plan = build_plan(rig)
+    joints, dirs = [], []
+    for d in plan.limbs:
+        joints += [d["upper"], d["lower"]]
+        dirs += [d["r1"], d["r2"]]
+    twist, swing = rotation_jumps(results, joints, np.array(dirs))
+    dt = np.maximum(np.diff(np.asarray(stamps, dtype=np.float64)), 1e-6)[:, None]
+    fast_twist = twist / dt > rate_deg_s
+    glitch = (swing / dt > glitch_deg_s).any(axis=1)
+    return {"flips": int((fast_twist.any(axis=1) & ~glitch).sum()), "glitches": int(glitch.sum()),
+            "twist_in_glitches": int((fast_twist.any(axis=1) & glitch).sum())}
 
 
 def planted_foot_drift(feet_char: np.ndarray, planted: np.ndarray, min_frames: int = 5) -> np.ndarray:

@@ -73,8 +73,10 @@ def test_upper_arm_twist_follows_the_bvh_when_the_elbow_is_bent(rig, clip, absol
         bent = e["bend"] > 25.0
         if bent.sum() > 20:
             assert np.abs(e["upper"][bent]).mean() < 1.0
-        assert np.percentile(np.abs(e["upper"]), 95) < 30.0
-        assert np.isfinite(e["fore"]).all()
+            assert np.abs(e["fore"][bent]).mean() < 1.0
+        # A straight arm's twist is invisible to 15 points: it is held, so errors there are
+        # whatever the performer did meanwhile (bench_retarget_show.py reports them).
+        assert np.isfinite(e["upper"]).all() and np.isfinite(e["fore"]).all()
 
 
 @pytest.mark.parametrize("factor", [0.8, 1.2])
