@@ -9,6 +9,7 @@ so a message is either accepted whole or rejected with a :class:`DecodeError` sa
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import struct
@@ -40,22 +41,45 @@ def encode(topic: str | bytes, msg: Message, seq: int, pub_time: float, publishe
     spec = msg.spec
     d = msg.__dict__
     arrays = []
-    descr = []
+    shapes = []
     for a in spec.arrays:
         v = d.get(a.name)
         if v is None:
+            shapes.append(None)
             continue
         if not v.flags.c_contiguous or v.dtype.byteorder == ">":
             v = np.ascontiguousarray(v, dtype=a.wire_dtype)
         arrays.append(v)
-        descr.append([a.name, a.dtype, list(v.shape)])
-    header_json = json.dumps(
-        {"type": spec.name, "version": spec.version,
-         "fields": {s.name: d[s.name] for s in spec.scalars}, "arrays": descr},
-        separators=(",", ":"), allow_nan=False, default=_json_default).encode()
+        shapes.append(v.shape)
+    header_json = _header_json(spec, tuple(d[s.name] for s in spec.scalars), tuple(shapes))
     prefix = PREFIX.pack(MAGIC, WIRE_VERSION, 0, seq, msg.stamp, pub_time, publisher, len(header_json))
     t = topic if isinstance(topic, bytes) else topic_frame(topic)
     return [t, prefix + header_json, *arrays]
+
+
+_ENCODE_CACHE: dict = {}
+
+
+def _header_json(spec, scalar_values: tuple, shapes: tuple) -> bytes:
+    """The JSON part of the header. Consecutive messages of a topic usually share it, so it is
+    cached by (type, scalar values, shapes) when those are hashable."""
+    try:
+        key = (spec, scalar_values, shapes)
+        cached = _ENCODE_CACHE.get(key)
+    except TypeError:  # an unhashable scalar (a list, a JSON object)
+        key, cached = None, None
+    if cached is not None:
+        return cached
+    descr = [[a.name, a.dtype, list(shape)] for a, shape in zip(spec.arrays, shapes) if shape is not None]
+    text = json.dumps(
+        {"type": spec.name, "version": spec.version,
+         "fields": {s.name: v for s, v in zip(spec.scalars, scalar_values)}, "arrays": descr},
+        separators=(",", ":"), allow_nan=False, default=_json_default).encode()
+    if key is not None:
+        if len(_ENCODE_CACHE) > 256:
+            _ENCODE_CACHE.clear()
+        _ENCODE_CACHE[key] = text
+    return text
 
 
 def _json_default(o):
@@ -104,8 +128,26 @@ def decode(frames: Sequence, expected_type: type[Message] | None = None) -> tupl
         raise DecodeError(f"wire version {wire_version}, this decoder reads {WIRE_VERSION}")
     if json_len != len(header) - PREFIX.size or json_len > MAX_HEADER_BYTES:
         raise DecodeError(f"header says {json_len} JSON bytes, frame has {len(header) - PREFIX.size}")
+    cls, scalars, layout = _parse_header_json(bytes(header[PREFIX.size:]), expected_type)
+    if not math.isfinite(stamp) and not math.isnan(stamp):
+        raise DecodeError(f"stamp {stamp} is infinite")
+    if len(frames) != 2 + len(layout):
+        raise DecodeError(f"header lists {len(layout)} arrays, message has {len(frames) - 2} array frames")
+    arrays: dict[str, np.ndarray] = {}
+    for i, (name, wire, shape, expected) in enumerate(layout):
+        buf = _buffer(frames[2 + i])
+        if buf.nbytes != expected:
+            raise DecodeError(f"{cls.spec.name}.{name}: {buf.nbytes} bytes, shape {list(shape)} needs {expected}")
+        arrays[name] = np.frombuffer(buf, dtype=wire).reshape(shape)
+    return topic, cls._from_wire(stamp, seq, pub_time, publisher, dict(scalars), arrays)
+
+
+@functools.lru_cache(maxsize=256)
+def _parse_header_json(text: bytes, expected_type: type[Message] | None):
+    """Validate the JSON part of a header: ``(class, scalars, [(name, dtype, shape, bytes)])``.
+    Cached: a topic's messages usually repeat the same header JSON (only failures are redone)."""
     try:
-        meta = json.loads(bytes(header[PREFIX.size:]))
+        meta = json.loads(text)
     except (UnicodeDecodeError, ValueError) as e:
         raise DecodeError(f"header JSON unreadable: {e}") from None
     if not isinstance(meta, dict):
@@ -119,8 +161,6 @@ def decode(frames: Sequence, expected_type: type[Message] | None = None) -> tupl
     spec = cls.spec
     if meta.get("version") != spec.version:
         raise DecodeError(f"{spec.name} version {meta.get('version')!r}, expected {spec.version}")
-    if not math.isfinite(stamp) and not math.isnan(stamp):
-        raise DecodeError(f"stamp {stamp} is infinite")
 
     fields = meta.get("fields")
     if not isinstance(fields, dict):
@@ -140,10 +180,9 @@ def decode(frames: Sequence, expected_type: type[Message] | None = None) -> tupl
     descr = meta.get("arrays")
     if not isinstance(descr, list):
         raise DecodeError("header 'arrays' is not a list")
-    if len(frames) != 2 + len(descr):
-        raise DecodeError(f"header lists {len(descr)} arrays, message has {len(frames) - 2} array frames")
     by_name = {a.name: a for a in spec.arrays}
-    arrays: dict[str, np.ndarray] = {}
+    layout = []
+    shapes: dict[str, _Shape] = {}
     for i, item in enumerate(descr):
         if not (isinstance(item, list) and len(item) == 3 and isinstance(item[0], str)
                 and isinstance(item[2], list) and all(type(n) is int and n >= 0 for n in item[2])):
@@ -152,18 +191,23 @@ def decode(frames: Sequence, expected_type: type[Message] | None = None) -> tupl
         a = by_name.get(name)
         if a is None:
             raise DecodeError(f"{spec.name}: unknown array {name!r}")
-        if name in arrays:
+        if name in shapes:
             raise DecodeError(f"{spec.name}.{name}: sent twice")
         if dtype != a.dtype:
             raise DecodeError(f"{spec.name}.{name}: dtype {dtype!r}, expected {a.dtype}")
-        buf = _buffer(frames[2 + i])
         wire = a.wire_dtype
-        expected = wire.itemsize * math.prod(shape)
-        if buf.nbytes != expected:
-            raise DecodeError(f"{spec.name}.{name}: {buf.nbytes} bytes, shape {shape} needs {expected}")
-        arrays[name] = np.frombuffer(buf, dtype=wire).reshape(shape)
+        shapes[name] = _Shape(shape)
+        layout.append((name, wire, tuple(shape), wire.itemsize * math.prod(shape)))
     try:
-        spec.check_arrays(arrays)
+        spec.check_arrays(shapes)
     except MessageError as e:
         raise DecodeError(str(e)) from None
-    return topic, cls._from_wire(stamp, seq, pub_time, publisher, scalars, arrays)
+    return cls, scalars, tuple(layout)
+
+
+class _Shape:
+    """Stands in for an array in shape checks (ndim and shape only)."""
+
+    def __init__(self, shape) -> None:
+        self.shape = tuple(shape)
+        self.ndim = len(self.shape)

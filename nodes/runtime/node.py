@@ -97,6 +97,7 @@ class Node:
         self._wake_fd = self._wake_r.fileno()
         self._poller.register(self._wake_fd, zmq.POLLIN)
         self._sub_by_socket: dict[zmq.Socket, Subscription] = {}
+        self._wildcards = {"reliable": 0, "latest": 0}
         self._reject_log_time: dict[str, float] = {}
         self._record_dirty = True
         self._diag = None
@@ -115,7 +116,8 @@ class Node:
         topic = self.resolve_topic(topic)
         if topic in self._publishers:
             raise ValueError(f"{self.name}: topic {topic} already has a publisher in this node")
-        pub = Publisher(self._pub_sockets, topic, msg_type, latched, self._publisher_id)
+        pub = Publisher(self._pub_sockets, topic, msg_type, latched, self._publisher_id, self._wildcards,
+                        self._on_subscription_event)
         self._publishers[topic] = pub
         self._record_dirty = True
         return pub
@@ -268,10 +270,14 @@ class Node:
             topic = event[1:].rstrip(b"\0").decode(errors="replace")
             pub = self._publishers.get(topic)
             if pub is None:
-                if topic == "" and event[0] == 1:  # a subscriber to every topic: give it all latched ones
-                    for p in self._publishers.values():
-                        if p.latched:
-                            p.resend_latched(sock)
+                if topic == "":  # a subscriber to every topic; give it all latched ones
+                    if event[0] == 1:
+                        self._wildcards[policy] += 1
+                        for p in self._publishers.values():
+                            if p.latched:
+                                p.resend_latched(sock)
+                    elif event[0] == 0:
+                        self._wildcards[policy] = max(0, self._wildcards[policy] - 1)
                 continue
             if event[0] == 1:
                 pub.subscribers[policy] += 1

@@ -150,14 +150,16 @@ class Publisher:
     """Publishes one topic. ``publish`` is called from the node's loop thread only."""
 
     def __init__(self, sockets: list[zmq.Socket], topic: str, msg_type: type[Message], latched: bool,
-                 publisher_id: int) -> None:
+                 publisher_id: int, wildcards: dict[str, int], on_events: Callable[[zmq.Socket], None]) -> None:
         self.topic = topic
         self.type = msg_type
         self.latched = latched
         self.seq = 0
         self.stats = Stats()
         self.subscribers = {p: 0 for p in POLICIES}
-        self._sockets = sockets
+        self._sockets = list(zip(POLICIES, sockets))
+        self._wildcards = wildcards  # per policy: subscribers to every topic (shared by the node)
+        self._on_events = on_events
         self._topic_frame = topic_frame(topic)
         self._publisher_id = publisher_id
         self._last: list | None = None
@@ -174,8 +176,15 @@ class Publisher:
         now = time.time()
         frames = encode(self._topic_frame, msg, self.seq, now, self._publisher_id)
         msg.seq, msg.pub_time, msg.publisher = self.seq, now, self._publisher_id
-        for s in self._sockets:
-            s.send_multipart(frames, copy=False)
+        for policy, sock in self._sockets:
+            if not (self.subscribers[policy] or self._wildcards[policy]):
+                # nobody known at this policy: look at subscriptions that arrived since the loop
+                # last did (a node may publish many messages from one callback), else skip
+                if sock.getsockopt(zmq.EVENTS) & zmq.POLLIN:
+                    self._on_events(sock)
+                if not (self.subscribers[policy] or self._wildcards[policy]):
+                    continue
+            send_frames(sock, frames)
         if self.latched:
             self._last = frames
         self.stats.count += 1
@@ -184,7 +193,19 @@ class Publisher:
 
     def resend_latched(self, socket: zmq.Socket) -> None:
         if self._last is not None:
-            socket.send_multipart(self._last, copy=False)
+            send_frames(socket, self._last)
+
+
+#: below this size a frame is copied: cheaper than tracking a zero-copy buffer
+ZERO_COPY_BYTES = 1 << 16
+
+
+def send_frames(sock: zmq.Socket, frames: list) -> None:
+    """Send a multipart message; large frames (arrays) go without copying."""
+    last = len(frames) - 1
+    for i, f in enumerate(frames):
+        big = isinstance(f, np.ndarray) and f.nbytes >= ZERO_COPY_BYTES
+        sock.send(f, zmq.SNDMORE if i < last else 0, copy=not big)
 
 
 class Subscription:
@@ -226,12 +247,10 @@ class Subscription:
     def receive(self, max_messages: int = 64) -> list:
         """Read what has arrived (the newest only, for "latest"); return what to deliver."""
         batch = []
-        for _ in range(max_messages):
-            try:
-                frames = self.sock.recv_multipart(zmq.NOBLOCK, copy=False)
-            except zmq.Again:
-                break
-            batch.append(frames)
+        sock = self.sock
+        # ask EVENTS rather than catch zmq.Again: an exception per wake-up costs more than the read
+        while len(batch) < max_messages and sock.getsockopt(zmq.EVENTS) & zmq.POLLIN:
+            batch.append(sock.recv_multipart(copy=False))
         if self.policy == "latest" and len(batch) > 1:
             for frames in batch[:-1]:
                 self._account(frames)
