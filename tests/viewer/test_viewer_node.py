@@ -1,0 +1,89 @@
+"""The viewer node over real sockets, rendering for real (headless): hand-published meshes in,
+PNG frames out; the newest frame only; a publisher restarting with another mesh; clean exit."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+import trimesh
+from PIL import Image
+
+import messages as msg
+from nodes.runtime import UserError
+from nodes.runtime.testing import TopicPublisher, spin_node, wait_until
+from nodes.viewer_node import ViewerNode
+from tests.viewer.helpers import character_mask, read_index
+
+pytestmark = pytest.mark.timeout(120)
+
+
+@pytest.fixture(scope="module")
+def body(repo_root):
+    mesh = trimesh.load(repo_root / "rigs" / "makehuman" / "body.obj", process=False)
+    return np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.int32)
+
+
+def frames_written(folder) -> list[dict]:
+    return read_index(folder) if (folder / "frames.jsonl").exists() else []
+
+
+def test_draws_the_newest_mesh_and_survives_a_restarted_publisher(tmp_path, body):
+    vertices, faces = body
+    out = tmp_path / "frames"
+    with spin_node(ViewerNode, headless="true", output_dir=str(out), width=320, height=240,
+                   skeleton=False, rig=False) as viewer:
+        with TopicPublisher("/mesh/topology", msg.MeshTopology, latched=True) as topo, \
+                TopicPublisher("/mesh", msg.MeshVertices) as mesh:
+            topo.publish(msg.MeshTopology(rig="makehuman", faces=faces, rest_vertices=vertices, stamp=time.time()))
+            mesh.wait_for_subscribers(1)
+            wait_until(lambda: viewer.renderer_ready and viewer.topology is not None, 60, message="viewer ready")
+            # a burst far faster than rendering: the viewer must skip to the newest, not queue
+            for i in range(40):
+                mesh.publish(msg.MeshVertices(vertices=vertices + np.float32(0.005 * i), stamp=time.time()))
+            # (ZeroMQ's high-water mark of 1 drops the newest messages of a burst while one waits,
+            # so the burst's own last frame may never arrive: the next one, once it is idle, must)
+            wait_until(lambda: not viewer.worker.busy and viewer.worker.pending is None, 30, message="idle")
+            mesh.publish(msg.MeshVertices(vertices=vertices, stamp=time.time()))
+            last_seq = mesh.node.pub.seq
+            # the last frame published is drawn, and is the last drawn
+            wait_until(lambda: frames_written(out) and frames_written(out)[-1]["seq"] == last_seq, 30,
+                       message="newest frame drawn")
+            drawn = frames_written(out)
+            assert 2 <= len(drawn) < 30  # most of the burst was skipped, not queued
+            first_area = character_mask(np.asarray(Image.open(out / drawn[-1]["file"]))).sum()
+
+            # the same vertex count is required: a mesh from another character is dropped, counted
+            mesh.publish(msg.MeshVertices(vertices=np.zeros((10, 3), np.float32), stamp=time.time()))
+            wait_until(lambda: viewer.counts["wrong_size"] == 1, 10, message="wrong size counted")
+
+        # the skin node restarts with another character (half the size): new publishers, new topology
+        small = vertices * np.float32(0.5)
+        with TopicPublisher("/mesh/topology", msg.MeshTopology, latched=True) as topo, \
+                TopicPublisher("/mesh", msg.MeshVertices) as mesh:
+            topo.publish(msg.MeshTopology(rig="small", faces=faces, rest_vertices=small, stamp=time.time()))
+            wait_until(lambda: viewer.topology is not None and viewer.topology.rig == "small", 20,
+                       message="new topology")
+            mesh.wait_for_subscribers(1)
+            n = len(frames_written(out))
+            mesh.publish(msg.MeshVertices(vertices=small, stamp=time.time()))
+            wait_until(lambda: len(frames_written(out)) > n, 20, message="frame of the new character")
+            last = frames_written(out)[-1]
+            small_area = character_mask(np.asarray(Image.open(out / last["file"]))).sum()
+            # half the size at the same camera distance: a quarter of the pixels
+            assert 0.15 < small_area / first_area < 0.4, (small_area, first_area)
+        process = viewer.worker.process
+    # closed cleanly: the render process has finished the GIF and exited
+    assert not process.is_alive() and process.exitcode == 0
+    assert (out / "viewer.gif").stat().st_size > 0
+    receipts = (out / "receipts.csv").read_text().splitlines()
+    assert receipts[0] == "stamp,seq,receipt,latency_ms" and len(receipts) - 1 == viewer.received
+
+
+def test_a_window_without_a_display_is_a_clear_error(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    node = ViewerNode(params={"headless": "false"})
+    with pytest.raises(UserError, match="headless.*needs a display"):
+        node.setup()
