@@ -14,9 +14,15 @@ measurably closer to artists' weights than Pinocchio's nearest-*visible*-bone on
 mass matrix M makes the system symmetric: ``(L + M H) wᵢ = M H pᵢ``. The matrix is the same for
 every bone: it is factored once (SuperLU, COLAMD ordering) and back-solved for all bones at once.
 
-**c = 3** (``HEAT_CONSTANT``) against the area-normalised Laplacian: Pinocchio's value expressed in
-that normalisation (Blender's bone heat is ≈ 4, libigl's 1). On a tube of radius r around a joint
-the weight falls off as exp(−√c · z / r) along the tube: larger c, sharper joints.
+**c = 4** (``HEAT_CONSTANT``) against the area-normalised Laplacian — Blender's value in that
+normalisation (Pinocchio's is ≈ 3, libigl's 1). On a tube of radius r around a joint the weight
+falls off as exp(−√c · z / r) along the tube: larger c, sharper joints. Distances are *facing*
+distances (``facing=True``, see :func:`point_segment_distances`): d / ½(1.001 + cos θ), θ between
+the vertex normal and the direction from the bone, so a surface turned away from a bone (the face,
+seen from the neck) does not take it. Measured on the MakeHuman body and RiggedFigure against
+their artists' weights (``tests/benchmarks/bench_skin.py``), facing distances with c = 4 give the
+smallest p95 deformation error of the variants tried (c ∈ {1, 3, 4, 6, 10}, facing on/off), and
+reproduce Blender 3.4's bone heat to a mean per-vertex L1 of 0.02.
 
 Behaviour on imperfect meshes (documented and tested):
 
@@ -50,17 +56,24 @@ from .visibility import MeshOccluder
 
 __all__ = ["HEAT_CONSTANT", "bone_heat_weights", "point_segment_distances", "top_influences"]
 
-HEAT_CONSTANT = 3.0
+HEAT_CONSTANT = 4.0
 TIE_TOLERANCE = 1e-4
 WEIGHT_THRESHOLD = 0.01
+FACING = True
 
 Progress = Callable[[str], None]
 
 
-def point_segment_distances(P: np.ndarray, heads: np.ndarray, tails: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def point_segment_distances(P: np.ndarray, heads: np.ndarray, tails: np.ndarray,
+                            normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Distances (N,S) from points P (N,3) to segments heads→tails (S,3), and the parameter
     t ∈ [0,1] (N,S) of each closest point ``heads + t (tails − heads)``. Zero-length segments are
-    points. One pass over (N,3) arrays per segment: no (N,S,3) temporaries."""
+    points. One pass over (N,3) arrays per segment: no (N,S,3) temporaries.
+
+    With unit ``normals`` (N,3), a distance is divided by ½(1.001 + cos θ), θ between the normal
+    and the direction from the bone to the point: a surface facing away from a bone is farther
+    from it (Blender's bone-heat refinement), so the face goes with the head rather than the
+    neck below it."""
     P = np.asarray(P, dtype=np.float64)
     dist = np.empty((len(P), len(heads)))
     param = np.zeros((len(P), len(heads)))
@@ -72,6 +85,9 @@ def point_segment_distances(P: np.ndarray, heads: np.ndarray, tails: np.ndarray)
             param[:, s] = np.clip((rel @ d) / len2, 0.0, 1.0)
             rel -= param[:, s, None] * d
         dist[:, s] = np.sqrt(np.einsum("ij,ij->i", rel, rel))
+        if normals is not None:
+            cos = np.einsum("ij,ij->i", rel, normals) / np.maximum(dist[:, s], 1e-300)
+            dist[:, s] /= 0.5 * (1.001 + cos)
     return dist, param
 
 
@@ -102,6 +118,7 @@ def bone_heat_weights(
     tie_tol: float = TIE_TOLERANCE,
     threshold: float = WEIGHT_THRESHOLD,
     weld: bool = True,
+    facing: bool = FACING,
     progress: Progress | None = None,
 ) -> np.ndarray:
     """Heat-equilibrium bone weights, (V, n_bones) float64, rows summing to 1.
@@ -134,7 +151,11 @@ def bone_heat_weights(
     step("distances")
 
     # distance from each vertex to each bone (min over the bone's segments) and the closest point
-    seg_dist, seg_t = point_segment_distances(Vw, heads, tails)
+    normals = None
+    if facing and len(Fw):
+        import trimesh
+        normals = trimesh.Trimesh(Vw, Fw, process=False).vertex_normals
+    seg_dist, seg_t = point_segment_distances(Vw, heads, tails, normals)
     bone_dist = np.full((n, n_bones), np.inf)
     bone_seg = np.zeros((n, n_bones), dtype=np.int64)       # the segment of each bone nearest each vertex
     for b in np.unique(seg_bone):

@@ -177,3 +177,11 @@ def test_joint_owning_several_segments_and_a_joint_without_one():
     assert_valid(W, len(V), 3)
     assert (W[:, 1] == 0).all()
     assert W[V[:, 2] > 0.3, 2].min() > 0.9
+
+
+def test_facing_distance_grows_for_surfaces_turned_away_from_the_bone():
+    P = np.array([[0, 1.0, 0], [0, 1.0, 0], [0, 1.0, 0]])
+    N = np.array([[0, 1.0, 0], [1.0, 0, 0], [0, -1.0, 0]])      # facing away from, across, towards
+    d, _ = point_segment_distances(P, np.array([[-1, 0, 0.0]]), np.array([[1, 0, 0.0]]), normals=N)
+    np.testing.assert_allclose(d[:, 0], [1 / 1.0005, 1 / 0.5005, 1 / 0.0005])
+
