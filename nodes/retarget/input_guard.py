@@ -55,6 +55,7 @@ class InputGuard:
                 good &= ~low
         dt = dt if dt > 0 else 1.0 / 30.0
         out = P.copy()
+        self.age += dt                                # seconds since each joint's last good value
         fresh = good & (self.age <= 2.5 * dt)         # consecutive good values: update velocity
         self.velocity[fresh] = 0.5 * self.velocity[fresh] + 0.5 * (P[fresh] - self.last[fresh]) / np.maximum(
             self.age[fresh], 1e-6)[:, None]
@@ -63,7 +64,6 @@ class InputGuard:
         self.age[good] = 0.0
         bad = ~good
         if bad.any():
-            self.age[bad] += dt
             known = bad & np.isfinite(self.last).all(axis=1)
             horizon = np.minimum(self.age, self.predict_s)
             if self.policy == "predict":
