@@ -47,8 +47,9 @@ MIN_BONE_M = 1e-3
 class Landmark:
     """Where a sensor point sits on the rig: a rest position rigidly attached to a joint."""
 
-    joint: int
+    joint: int               # the joint that carries the point (a joint's head: its parent)
     position: np.ndarray     # (3,) metres, rest, character frame
+    named: int = -1          # the joint named in the file (the one whose head it is, for heads)
 
 
 @dataclass(frozen=True)
@@ -82,7 +83,7 @@ class Rig:
 
     @property
     def left(self) -> np.ndarray:
-        """The character's own left (up × forward would be its right in a right-handed frame)."""
+        """The character's own left: ``up × forward`` (right-handed frame left, up, forward)."""
         v = np.cross(self.up, self.forward)
         return v / np.linalg.norm(v)
 
@@ -305,13 +306,13 @@ def _read_landmarks(value, names, parents, heads, tails, scale, r: _Reader) -> d
             raise r.error(f"landmarks.{point}", f"expected a rig joint name or {{joint, at|position}}, got {spec!r}")
         j = names.index(spec["joint"])
         if "position" in spec:
-            out[point] = Landmark(j, r.vec3(spec["position"], f"landmarks.{point}.position") * scale)
+            out[point] = Landmark(j, r.vec3(spec["position"], f"landmarks.{point}.position") * scale, j)
             continue
         at = spec.get("at", 0.0)
         if not isinstance(at, (int, float)) or not 0.0 <= at <= 1.0:
             raise r.error(f"landmarks.{point}.at", f"expected a fraction 0..1 along the bone, got {at!r}")
         carrier = j if (at > 0 or parents[j] < 0) else int(parents[j])
-        out[point] = Landmark(carrier, heads[j] + float(at) * (tails[j] - heads[j]))
+        out[point] = Landmark(carrier, heads[j] + float(at) * (tails[j] - heads[j]), j)
     if "PELVIS" not in out and "L_HIP" in out and "R_HIP" in out:
         if out["L_HIP"].joint != out["R_HIP"].joint:
             raise r.error("landmarks.PELVIS", "expected a landmark (L_HIP and R_HIP are carried by different joints)")

@@ -1,6 +1,8 @@
-"""A test publisher: /skeleton and a 13k-vertex /mesh at a fixed rate, plus a latched
-/mesh/topology — what the skin stage sends, without needing a rig. Run as a real process:
-``depthpuppet run tests.bag.mesh_talker:MeshTalker``."""
+"""Nodes for the bag tests, run as real processes (``depthpuppet run tests.bag.helper_nodes:MeshTalker``).
+
+``MeshTalker`` sends what the skin stage sends (a 13k-vertex /mesh, a latched /mesh/topology)
+plus /skeleton, without needing a rig; ``SlowRelay`` is a consumer slower than the replay.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ import numpy as np
 
 import messages as msg
 from nodes.runtime import Node, Parameter
+from nodes.runtime.discovery import Directory
 
 
 class MeshTalker(Node):
@@ -19,7 +22,8 @@ class MeshTalker(Node):
         Parameter("rate", float, 30.0, range=(0.1, 1000.0)),
         Parameter("count", int, 300, range=(1, 10**7)),
         Parameter("vertices", int, 13380, range=(3, 10**7)),
-        Parameter("wait_for_subscriber", bool, True),
+        Parameter("subscribers", int, 1, range=(0, 100), description="wait for this many on /skeleton"),
+        Parameter("wait_recorder", str, "", description="also wait for this node (a '*' subscriber) to be up"),
     ]
 
     def setup(self) -> None:
@@ -32,10 +36,12 @@ class MeshTalker(Node):
         self.topo.publish(msg.MeshTopology(rig="test", faces=np.arange(99, dtype=np.int32).reshape(33, 3),
                                            rest_vertices=self.rest, stamp=time.time()))
         self.n = 0
+        self._directory = Directory()
+        self._seen: float | None = None
         self.timer(1.0 / p.rate, self.tick)
 
     def tick(self) -> None:
-        if self.params.wait_for_subscriber and not (self.mesh.subscriber_count or self.n):
+        if not self.n and (self.skel.subscriber_count < self.params.subscribers or not self._recorder_ready()):
             return
         self.n += 1
         stamp = time.time()
@@ -46,3 +52,33 @@ class MeshTalker(Node):
         if self.n >= self.params.count:
             self.log.info("published %d frames, done", self.n)
             self.shutdown(0)
+
+
+    def _recorder_ready(self) -> bool:
+        """A '*' subscriber is not counted per topic: give it time to connect once it is listed."""
+        if not self.params.wait_recorder:
+            return True
+        if self._seen is None:
+            if any(r.name == self.params.wait_recorder for r in self._directory.records()):
+                self._seen = time.monotonic()
+            return False
+        return time.monotonic() - self._seen > 0.5
+
+
+class SlowRelay(Node):
+    """Re-publishes /skeleton on OUTPUT, taking DELAY seconds per message (a slow pipeline stage)."""
+
+    parameters = [
+        Parameter("input", str, "/skeleton"),
+        Parameter("output", str, "/skeleton/done"),
+        Parameter("delay", float, 0.003, range=(0.0, 1.0)),
+        Parameter("queue", int, 2, range=(1, 10000)),
+    ]
+
+    def setup(self) -> None:
+        self.pub = self.publisher(self.params.output, msg.Skeleton)
+        self.subscribe(self.params.input, msg.Skeleton, self.on_skeleton, queue=self.params.queue)
+
+    def on_skeleton(self, m: msg.Skeleton) -> None:
+        time.sleep(self.params.delay)  # the work of a slow stage
+        self.pub.publish(msg.Skeleton(positions=m.positions, confidence=m.confidence, stamp=m.stamp))
