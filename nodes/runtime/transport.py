@@ -42,6 +42,8 @@ from messages import DecodeError, Message, decode, encode, read_prefix, topic_fr
 from .errors import UserError
 
 POLICIES = ("reliable", "latest")
+# plain ints: pyzmq's enum constants cost a conversion on every call in the hot path
+_EVENTS, _POLLIN, _SNDMORE = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.SNDMORE)
 
 
 def _env_int(name: str, default: int) -> int:
@@ -180,7 +182,7 @@ class Publisher:
             if not (self.subscribers[policy] or self._wildcards[policy]):
                 # nobody known at this policy: look at subscriptions that arrived since the loop
                 # last did (a node may publish many messages from one callback), else skip
-                if sock.getsockopt(zmq.EVENTS) & zmq.POLLIN:
+                if sock.getsockopt(_EVENTS) & _POLLIN:
                     self._on_events(sock)
                 if not (self.subscribers[policy] or self._wildcards[policy]):
                     continue
@@ -205,7 +207,7 @@ def send_frames(sock: zmq.Socket, frames: list) -> None:
     last = len(frames) - 1
     for i, f in enumerate(frames):
         big = isinstance(f, np.ndarray) and f.nbytes >= ZERO_COPY_BYTES
-        sock.send(f, zmq.SNDMORE if i < last else 0, copy=not big)
+        sock.send(f, _SNDMORE if i < last else 0, copy=not big)
 
 
 class Subscription:
@@ -249,7 +251,7 @@ class Subscription:
         batch = []
         sock = self.sock
         # ask EVENTS rather than catch zmq.Again: an exception per wake-up costs more than the read
-        while len(batch) < max_messages and sock.getsockopt(zmq.EVENTS) & zmq.POLLIN:
+        while len(batch) < max_messages and sock.getsockopt(_EVENTS) & _POLLIN:
             batch.append(sock.recv_multipart(copy=False))
         if self.policy == "latest" and len(batch) > 1:
             for frames in batch[:-1]:
