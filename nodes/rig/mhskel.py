@@ -158,10 +158,10 @@ def _fmt(v) -> str:
 
 
 def write_rig_yaml(path: Path, *, name: str, header: list[str], joints, drive, landmarks,
-                   extra: list[str] | None = None) -> None:
+                   extra: list[str] | None = None, up: str = "+y", forward: str = "+z") -> None:
     """Write a rig file in the documented layout (one joint per line, readable diffs)."""
     lines = [f"# {h}" for h in header]
-    lines += [f"name: {name}", "units: m", "up: +y", "forward: +z"]
+    lines += [f"name: {name}", "units: m", f"up: {up}", f"forward: {forward}"]
     lines += extra or []
     lines.append("joints:")
     for jn, parent, head, tail in joints:

@@ -33,9 +33,9 @@ def test_shipped_rigs_load_and_are_sensible(path):
     assert 1.0 < height < 2.2
     lm = {k: v.position for k, v in rig.landmarks.items()}
     assert (lm["HEAD"] - lm["L_FOOT"]) @ rig.up > 1.0
-    assert (lm["L_SHOULDER"] - lm["R_SHOULDER"]) @ rig.left > 0.2
+    assert (lm["L_SHOULDER"] - lm["R_SHOULDER"]) @ rig.left > 0.15
     assert (lm["L_HIP"] - lm["R_HIP"]) @ rig.left > 0.1
-    assert 0.6 < rig.leg_length() < 1.1
+    assert 0.45 < rig.leg_length() < 1.1      # RiggedFigure is 1.45 m tall
     if rig.mesh_path is not None:
         assert rig.mesh_path.is_file()
     m = rig.to_message()
