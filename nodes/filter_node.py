@@ -45,6 +45,8 @@ class FilterNode(Node):
                   description="reject when the distance to the prediction exceeds k × its robust scale"),
         Parameter("gate_floor", float, 0.06, range=(0.0, 10.0),
                   description="smallest rejection distance: metres (skeleton, root translation)"),
+        Parameter("gate_initial", float, 0.15, range=(0.0, 10.0),
+                  description="skeleton: rejection distance (m) before the per-joint scale is learnt"),
         Parameter("gate_floor_deg", float, 20.0, range=(0.0, 180.0),
                   description="smallest rejection angle of a joint rotation (pose), degrees"),
         Parameter("max_rejected", int, 5, range=(1, 1000),
@@ -105,6 +107,7 @@ class FilterNode(Node):
             self.filter = SkeletonFilter(SkeletonFilterConfig(
                 window=p.window, lag=p.lag, delta=p.delta, predict_delta=p.predict_delta, smooth=p.smooth,
                 reject_outliers=p.reject_outliers, gate_k=p.gate_k, gate_floor=p.gate_floor,
+                gate_initial=max(p.gate_initial, p.gate_floor),
                 max_rejected=p.max_rejected, confidence_threshold=p.confidence_threshold,
                 rest_delta=p.rest_delta or None, rest_speed=p.rest_speed,
                 motion_speed=max(p.motion_speed, p.rest_speed + 1e-6), rate_hz=p.rate or 30.0))

@@ -29,7 +29,7 @@ import numpy as np
 from messages.joint_sets import NITE15_BONES, NITE15_MIRROR
 from messages.types import FLAG_INVALID_INPUT, FLAG_LOW_CONFIDENCE, FLAG_OUTLIER, FLAG_PREDICTED
 
-from .fixed_lag_smoother import FixedLagSmoother
+from .fixed_lag_smoother import FixedLagSmoother, prediction_weights
 from .joint_consistency import BoneLengths, crossed_limbs, detect_swaps, unswap
 from .robust_gate import RobustGate
 from .sensor_confidence import gate_scale
@@ -45,12 +45,14 @@ class SkeletonFilterConfig:
     warmup_scale: float = 5.0
     gate_k: float = 6.0            # gate = k × robust residual scale …
     gate_floor: float = 0.06       # … but never below this (m)
+    gate_initial: float = 0.15     # the gate before the scale has been learnt (m)
+    gate_alpha: float = 0.05       # learning rate of the robust scale
     bone_tolerance: float = 0.5    # relative bone-length change that makes a half-gate joint an outlier
     swap_ratio: float = 0.25       # a swap must cut the squared residual to this fraction
     frame_reject_fraction: float = 0.5  # this fraction of joints rejected → the whole frame is
     max_rejected: int = 5          # consecutive rejections before a joint is re-acquired
     gate_growth: float = 0.5       # the gate widens by this fraction per frame already rejected
-    soft_z: float = 1.5            # a rejection run that began below this many gates may be taken back
+    soft_z: float = 3.0            # a rejection run that began below this many gates may be taken back
     confidence_threshold: float = 0.5
     rest_delta: float | None = 40.0  # Δ for joints at rest (None: Δ everywhere) …
     rest_speed: float = 0.2        # … below this speed (m/s); plain Δ above ``motion_speed``,
@@ -81,7 +83,8 @@ class SkeletonFilter:
                                          c.rest_delta if c.smooth and c.rest_delta and lag >= 2 else None)
         self._measured = np.zeros((c.window, n_joints, 3))  # inputs as labelled, same slots
         self.emit_lag = lag
-        self.gate = RobustGate(n_joints, k=c.gate_k, floor=c.gate_floor)
+        self.gate = RobustGate(n_joints, k=c.gate_k, floor=c.gate_floor, alpha=c.gate_alpha,
+                               initial_scale=c.gate_initial / c.gate_k)
         self.bones = BoneLengths(bones, n_joints)
         self.mirror = mirror
         w = c.window
@@ -92,6 +95,7 @@ class SkeletonFilter:
         self._real = np.zeros(w, dtype=bool)
         self.rejected_run = np.zeros(n_joints, dtype=int)
         self._none = np.zeros(n_joints, dtype=bool)
+        self._takeback: dict[int, tuple[int, np.ndarray]] = {}   # joint → (first frame of run, history before it)
         self._all = np.ones(n_joints, dtype=bool)
         self.entry_z = np.zeros(n_joints)   # residual / gate at the first frame of the current rejected run
         self.last_raw = None
@@ -101,6 +105,7 @@ class SkeletonFilter:
         self.gate.reset()
         self.bones.reset()
         self.rejected_run[:] = 0
+        self._takeback.clear()
         self._real[:] = False
 
     @property
@@ -205,9 +210,13 @@ class SkeletonFilter:
             back = running & (np.linalg.norm(x - alternative, axis=1) < base_gate)
             if back.any():
                 for j in np.flatnonzero(back):
+                    self._remember_takeback(j)
                     self._restore_measurements(np.array([j]), span=int(self.rejected_run[j]), rebuild=False)
                 rejected &= ~back
                 self.rejected_run[back] = 0
+        # … and a take-back that was wrong shows when the joint jumps back to the track it had before
+        if self._takeback:
+            self._check_takebacks(x, rejected, base_gate)
         if rejected.sum() >= cfg.frame_reject_fraction * (~missing).sum():
             rejected = ~missing
         reacquire = rejected & (self.rejected_run >= cfg.max_rejected)
@@ -218,11 +227,44 @@ class SkeletonFilter:
         self.gate.update(residual, accepted & ~reacquire)
         if reacquire.any():
             self._restore_measurements(reacquire)
-            self.gate.scale[reacquire] = np.maximum(residual[reacquire] / cfg.gate_k, self.gate.initial_scale)
+            self.gate.scale[reacquire] = max(self.gate.initial_scale, float(np.median(self.gate.scale)))
         cleaned = np.where((rejected | missing)[:, None], predicted, x)
         self.bones.update(cleaned, accepted)
         jflags[rejected] |= FLAG_OUTLIER | FLAG_PREDICTED
         return cleaned, rejected
+
+    def _remember_takeback(self, j: int) -> None:
+        """Keep joint ``j``'s history from before its rejected run, in case the take-back was wrong."""
+        s = self.smoother
+        run = int(self.rejected_run[j])
+        hist = s.chronological()[:, j]
+        if len(hist) - run >= 2:
+            self._takeback[j] = (s.count - run, hist[:len(hist) - run].copy())
+
+    def _check_takebacks(self, x: np.ndarray, rejected: np.ndarray, base_gate: np.ndarray) -> None:
+        s, cfg = self.smoother, self.cfg
+        t = s.count                                    # index of the frame being filtered
+        for j, (start, hist) in list(self._takeback.items()):
+            ahead = t - start + 1                      # frames past the end of ``hist``
+            if ahead > 2 * cfg.max_rejected + 1:
+                del self._takeback[j]
+                continue
+            if not rejected[j]:
+                continue
+            back = prediction_weights(len(hist), cfg.predict_delta, ahead) @ hist
+            if np.linalg.norm(x[j] - back) >= base_gate[j] * (1.0 + cfg.gate_growth * (ahead - 1)):
+                continue
+            # the old track it is: frames start … t−1 of joint j were wrong after all
+            for f in range(start, t):
+                age = t - 1 - f
+                slot = (s.newest - age) % s.window
+                if age < min(s.count, s.window) and self._real[slot]:
+                    s.buffer[slot, j] = prediction_weights(len(hist), cfg.predict_delta, f - start + 1) @ hist
+                    self._flags[slot, j] |= FLAG_OUTLIER | FLAG_PREDICTED
+                    self._frame_flags[slot] |= FLAG_OUTLIER | FLAG_PREDICTED
+            rejected[j] = False
+            self.rejected_run[j] = 0
+            del self._takeback[j]
 
     def _prediction_with_measurements(self, predicted: np.ndarray) -> np.ndarray:
         """The one-step prediction had each joint's current rejected run been accepted as measured."""
