@@ -201,7 +201,10 @@ def bone_heat_weights(
         L = cotangent_laplacian(Vw[ids], Fs, degenerate_tol=0.0)
         MH = vertex_areas(Vw[ids], Fs) * H[ids]
         A = (L + sp.diags(MH)).tocsc()
-        lu = splu(A, permc_spec="COLAMD")
+        try:
+            lu = splu(A, permc_spec="COLAMD")
+        except RuntimeError as e:   # "Factor is exactly singular": nothing should get here
+            raise ValueError(f"the heat system of this mesh is singular ({e})") from None
         step("solve")
         cols = np.flatnonzero(has_bone)
         W[np.ix_(ids, cols)] = lu.solve(np.ascontiguousarray(MH[:, None] * P[ids][:, cols]))
