@@ -39,10 +39,10 @@ def pose(rig, rotations=None, stamp=1.5, name=None):
                     joint_flags=np.zeros(J, np.uint8), flags=0, stamp=stamp)
 
 
-@pytest.mark.parametrize("skinning", ["lbs", "dqs"])
-def test_pose_in_mesh_out(rig_copy, skinning):
+@pytest.mark.parametrize("skinning, weights", [("lbs", "heat"), ("dqs", "artist")])
+def test_pose_in_mesh_out(rig_copy, skinning, weights):
     rig = load_rig(rig_copy)
-    with spin_node(SkinNode, rig=str(rig_copy), skinning=skinning, normals=True) as node, \
+    with spin_node(SkinNode, rig=str(rig_copy), skinning=skinning, normals=True, weights=weights) as node, \
             TopicProbe("/mesh/topology", msg.MeshTopology) as topo, \
             TopicProbe("/mesh", msg.MeshVertices) as mesh, \
             TopicPublisher("/pose", msg.Pose) as pub:
