@@ -92,11 +92,12 @@ def point_segment_distances(P: np.ndarray, heads: np.ndarray, tails: np.ndarray,
 
 
 def _nearest_visible(V, bone_dist, bone_point, occluder, tie_tol, use_visibility):
-    # bone_point(vertices, bones) -> (K,3) closest points on those bones
     """Per vertex: the distance to its nearest bone(s) if at least one of them is visible (else
     inf), and the (V,B) indicator of the visible bones tied at that distance. A hidden nearest
     bone is not replaced by a farther visible one (Blender's rule): the vertex then gets no
-    heat and takes its weights from diffusion, which keeps a finger from taking the forearm."""
+    heat and takes its weights from diffusion, which keeps a finger from taking the forearm.
+    ``bone_point(vertices, bones)`` gives the (K,3) closest points of those pairs; with no
+    ``occluder`` every bone counts as visible."""
     nearest = bone_dist.min(1)
     tied = bone_dist <= (nearest * (1 + tie_tol))[:, None]
     if occluder is not None:
