@@ -56,8 +56,9 @@ class LinearBlendSkinner:
         if self._rest_n is None:
             raise ValueError("LinearBlendSkinner was built without rest normals")
         nx, ny, nz = self._rest_n
+        rows = [B[4 * r] * nx + B[4 * r + 1] * ny + B[4 * r + 2] * nz for r in range(3)]
+        inv_len = 1.0 / np.sqrt(np.maximum(rows[0] * rows[0] + rows[1] * rows[1] + rows[2] * rows[2], 1e-24))
         nrm = np.empty_like(out)
         for r in range(3):
-            nrm[:, r] = B[4 * r] * nx + B[4 * r + 1] * ny + B[4 * r + 2] * nz
-        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
+            np.multiply(rows[r], inv_len, out=nrm[:, r])
         return out, nrm
