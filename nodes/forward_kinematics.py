@@ -40,6 +40,73 @@ def _levels(parents: tuple[int, ...]) -> tuple[np.ndarray, ...]:
     return tuple(np.flatnonzero(depth == d) for d in range(int(depth.max()) + 1))
 
 
+@lru_cache(maxsize=64)
+def _path_matrix(parents: tuple[int, ...]) -> np.ndarray:
+    """(J, J) A[j, k] = 1 when joint k is j itself or one of its ancestors, the root excepted:
+    then ``p_j = p_root + Σ_k A[j, k] · (G_parent(k) · offset_k)``."""
+    n = len(parents)
+    A = np.zeros((n, n))
+    for j in range(n):
+        k = j
+        while k >= 0 and parents[k] >= 0:
+            A[j, k] = 1.0
+            k = parents[k]
+    return A
+
+
+def joint_positions(parents, rest_positions, global_rotations: np.ndarray, root_translation=None) -> np.ndarray:
+    """(..., J, 3) joint positions from (..., J, 3, 3) *global* rotations (module conventions):
+    each bone's rest offset turned by its parent's rotation, summed along the path from the root
+    (one matrix product; no loop over the tree)."""
+    parents_t = tuple(int(p) for p in parents)
+    rest = np.asarray(rest_positions, dtype=np.float64)
+    parent_arr = np.asarray(parents_t)
+    safe = np.maximum(parent_arr, 0)
+    offsets = rest - rest[safe]
+    rel = (global_rotations[..., safe, :, :] @ offsets[:, :, None])[..., 0]      # (..., J, 3)
+    root = parent_arr < 0
+    base = rest[np.flatnonzero(root)[0]]
+    pos = base + _path_matrix(parents_t) @ rel
+    if root_translation is not None:
+        pos = pos + np.asarray(root_translation, dtype=np.float64)[..., None, :]
+    return pos
+
+
+def matrices_to_quaternions(R: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotation matrices -> (..., 4) unit quaternions w, x, y, z (Shepperd's method:
+    each row of the symmetric matrix K is proportional to q; take the best-conditioned row).
+    Same result as scipy's ``Rotation.from_matrix(R).as_quat(scalar_first=True)`` up to sign,
+    without its per-call overhead (it is called once per frame in the retarget)."""
+    m = np.asarray(R, dtype=np.float64)
+    K = (m.reshape(m.shape[:-2] + (9,)) @ _K_FROM_M + _K_CONST).reshape(m.shape[:-2] + (4, 4))
+    best = np.argmax(K.reshape(m.shape[:-2] + (16,))[..., ::5], axis=-1)
+    q = np.take_along_axis(K, best[..., None, None], axis=-2)[..., 0, :]
+    q /= np.sqrt((q * q).sum(axis=-1, keepdims=True))
+    return q * np.where(q[..., :1] < 0, -1.0, 1.0)
+
+
+def _k_map() -> tuple[np.ndarray, np.ndarray]:
+    """K (4×4, rows ∝ q) as a linear function of the 9 matrix entries plus a constant."""
+    W = np.zeros((9, 16))
+    c = np.zeros(16)
+    e = {(i, j): 3 * i + j for i in range(3) for j in range(3)}
+    rows = [
+        [{(0, 0): 1, (1, 1): 1, (2, 2): 1}, {(2, 1): 1, (1, 2): -1}, {(0, 2): 1, (2, 0): -1}, {(1, 0): 1, (0, 1): -1}],
+        [{(2, 1): 1, (1, 2): -1}, {(0, 0): 1, (1, 1): -1, (2, 2): -1}, {(0, 1): 1, (1, 0): 1}, {(0, 2): 1, (2, 0): 1}],
+        [{(0, 2): 1, (2, 0): -1}, {(0, 1): 1, (1, 0): 1}, {(0, 0): -1, (1, 1): 1, (2, 2): -1}, {(1, 2): 1, (2, 1): 1}],
+        [{(1, 0): 1, (0, 1): -1}, {(0, 2): 1, (2, 0): 1}, {(1, 2): 1, (2, 1): 1}, {(0, 0): -1, (1, 1): -1, (2, 2): 1}],
+    ]
+    for r, row in enumerate(rows):
+        for col, terms in enumerate(row):
+            for ij, w in terms.items():
+                W[e[ij], 4 * r + col] = w
+    c[[0, 5, 10, 15]] = 1.0
+    return W, c
+
+
+_K_FROM_M, _K_CONST = _k_map()
+
+
 def quaternions_to_matrices(rotations_wxyz: np.ndarray) -> np.ndarray:
     """(..., 4) w,x,y,z quaternions (normalised here) -> (..., 3, 3) rotation matrices."""
     q = np.asarray(rotations_wxyz, dtype=np.float64)
@@ -65,21 +132,14 @@ def global_rotations_positions(parents, rest_positions, rotations_wxyz=None, roo
     if local.shape[-3] != n or rest.shape != (n, 3):
         raise ValueError(f"expected {n} joints, got rotations {local.shape} and rest {rest.shape}")
     parent_arr = np.asarray(parents_t)
-    offsets = rest - rest[np.maximum(parent_arr, 0)]          # (J, 3), root row unused
     g_rot = np.empty(batch + (n, 3, 3))
-    g_pos = np.empty(batch + (n, 3))
-    levels = _levels(parents_t)
-    for level in levels:
+    for level in _levels(parents_t):
         par = parent_arr[level]
-        if par[0] < 0:                                        # root level (one or more roots)
+        if par[0] < 0:                                        # the root level
             g_rot[..., level, :, :] = local[..., level, :, :]
-            g_pos[..., level, :] = rest[level]
-            continue
-        pr = g_rot[..., par, :, :]
-        g_rot[..., level, :, :] = pr @ local[..., level, :, :]
-        g_pos[..., level, :] = g_pos[..., par, :] + (pr @ offsets[level][..., None])[..., 0]
-    if root_translation is not None:
-        g_pos += np.asarray(root_translation, dtype=np.float64)[..., None, :]
+        else:
+            g_rot[..., level, :, :] = g_rot[..., par, :, :] @ local[..., level, :, :]
+    g_pos = joint_positions(parents_t, rest, g_rot, root_translation)
     return g_rot, g_pos
 
 

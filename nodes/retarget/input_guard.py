@@ -27,6 +27,23 @@ class InputGuard:
         self.last = np.full((n, 3), np.nan)
         self.velocity = np.zeros((n, 3))
         self.age = np.full(n, np.inf)        # seconds since the last good value
+        self._no_flags = np.zeros(n, dtype=np.uint8)
+
+    def _all_good(self, P: np.ndarray, dt: float, confidence) -> np.ndarray:
+        """Fast path (every joint good): update velocities and last values."""
+        age = self.age + dt
+        if np.all(age <= 2.5 * dt):
+            self.velocity = 0.5 * self.velocity + 0.5 * (P - self.last) / age[:, None]
+        else:
+            fresh = age <= 2.5 * dt
+            self.velocity[~fresh] = 0.0
+            self.velocity[fresh] = 0.5 * self.velocity[fresh] + 0.5 * (P[fresh] - self.last[fresh]) / age[fresh, None]
+        self.last = P.copy()
+        self.age = np.zeros_like(self.age)
+        return P
+
+    def _low_flags(self, confidence) -> np.ndarray:
+        return np.where(~(np.asarray(confidence) >= self.min_confidence), msg.FLAG_LOW_CONFIDENCE, 0).astype(np.uint8)
 
     def reset(self) -> None:
         self.last[:] = np.nan
@@ -38,6 +55,12 @@ class InputGuard:
         """Returns (positions (n, 3) all finite where possible, flags (n,) uint8, usable) —
         ``usable`` is False when some joint has never had a good value."""
         P = np.asarray(positions, dtype=np.float64)
+        dt = dt if dt > 0 else 1.0 / 30.0
+        if (np.isfinite(P).all() and np.abs(P).max() < self.max_range and P.any()
+                and (confidence is None or self.policy == "use"
+                     or np.min(confidence) >= self.min_confidence)):
+            return self._all_good(P, dt, confidence), self._no_flags if confidence is None or np.min(
+                confidence) >= self.min_confidence else self._low_flags(confidence), True
         finite = np.isfinite(P).all(axis=1)
         with np.errstate(invalid="ignore"):
             near = np.where(finite, np.abs(P).max(axis=1), np.inf) < self.max_range
@@ -53,7 +76,6 @@ class InputGuard:
             flags[valid & low] |= msg.FLAG_LOW_CONFIDENCE
             if self.policy != "use":
                 good &= ~low
-        dt = dt if dt > 0 else 1.0 / 30.0
         out = P.copy()
         self.age += dt                                # seconds since each joint's last good value
         fresh = good & (self.age <= 2.5 * dt)         # consecutive good values: update velocity

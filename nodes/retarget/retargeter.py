@@ -14,11 +14,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 import messages as msg
 from messages.joint_sets import J as NITE
-from nodes.forward_kinematics import global_rotations_positions
+from nodes.forward_kinematics import joint_positions, matrices_to_quaternions
 from nodes.rig import Rig
 
 from .constraints import TORSO_DEPTH, TORSO_LATERAL, apply_joint_limits, push_hands_out_of_torso
@@ -81,10 +80,18 @@ class Retargeter:
         for j, pts in self.plan.sensor_of_joint.items():
             self._deps[j, list(pts)] = True
         self._feet_joints = [f[2] for f in self.plan.foot_landmarks]
+        self._subtree = {j: [k for k in range(J) if self._descends(k, j)] for j, *_ in self.plan.limits}
         names = msg.joint_sets.NITE15_JOINTS + ("PELVIS",)
         self._lm_carrier = np.array([rig.landmarks[n].joint for n in names])
         self._lm_offset = np.array([rig.landmarks[n].position for n in names]) - rig.rest_positions[self._lm_carrier]
         self.reset()
+
+    def _descends(self, k: int, j: int) -> bool:
+        while k >= 0:
+            if k == j:
+                return True
+            k = int(self.rig.parents[k])
+        return False
 
     def reset(self) -> None:
         self.guard.reset()
@@ -157,7 +164,7 @@ class Retargeter:
         translation, contact = self._root_translation(P, G, pos)
         pos += translation
 
-        quat = Rotation.from_matrix(L).as_quat(scalar_first=True)
+        quat = matrices_to_quaternions(L)
         if self._last_quat is not None:               # keep quaternion signs continuous
             flip = (quat * self._last_quat).sum(axis=1) < 0
             quat[flip] *= -1.0
@@ -187,7 +194,12 @@ class Retargeter:
         L = np.swapaxes(G[self._parents_safe], -1, -2) @ G
         L[self._is_root] = G[self._is_root]
         constrained = apply_joint_limits(L, plan.limits) if plan.limits else []
-        G, pos = global_rotations_positions(plan.parents, self.rig.rest_positions, local_matrices=L)
+        for j in constrained:            # a limited joint turns its whole subtree with it
+            p = plan.parents[j]
+            delta = G[p] @ L[j] @ G[j].T
+            sub = self._subtree[j]
+            G[sub] = delta @ G[sub]
+        pos = joint_positions(plan.parents, self.rig.rest_positions, G)
         return L, G, pos, constrained
 
     def _landmarks(self, G: np.ndarray, pos: np.ndarray) -> np.ndarray:
