@@ -116,8 +116,9 @@ def _repair(args) -> int:
 
 
 def _devices(args) -> int:
+    from . import library
     from .device import list_devices
-    uris = list_devices()
+    uris = library.call(list_devices)
     for u in uris:
         print(u)
     if not uris:

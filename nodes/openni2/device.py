@@ -11,8 +11,9 @@ sensor's right, row ``v`` downwards. Intrinsics follow OpenNI2's own depth-to-wo
 ``cx = W/2``, ``cy = H/2``. A pixel ``(u, v)`` with depth ``z`` is, in the canonical camera frame
 (+x to the sensor's left, +y up, +z away), ``x = -(u - cx) z / fx``, ``y = -(v - cy) z / fy``.
 
-Everything here that calls OpenNI2 runs on one thread (the caller's, normally a
-:class:`nodes.openni2.reader.SensorReader`); nothing blocks longer than the timeout it is given.
+Everything here that calls OpenNI2 must run on the process's OpenNI2 thread (``library.call``; a
+:class:`nodes.openni2.reader.SensorReader` runs there); nothing blocks longer than the timeout it
+is given.
 """
 
 from __future__ import annotations
@@ -240,8 +241,11 @@ class Sensor:
             self._set_mode(stream, sensor)
         elif sensor == "color":
             self._ensure_rgb(stream)
-        if stream.is_property_supported(ni.c_api.ONI_STREAM_PROPERTY_MIRRORING) and not self.is_file:
-            stream.set_mirroring_enabled(False)
+        if not self.is_file:
+            try:
+                stream.set_mirroring_enabled(False)  # the camera's view; devices without mirroring refuse
+            except Exception:
+                pass
         vm = stream.get_video_mode()
         self.intrinsics[sensor] = intrinsics_from_fov(vm.resolutionX, vm.resolutionY, *self._fov(stream, sensor))
         if self.is_file:
@@ -260,11 +264,13 @@ class Sensor:
     def mirrored_now(self, sensor: str = "depth") -> bool:
         """Whether the sensor's images are mirrored now (a property every stream of the sensor
         shares, NiTE2's too)."""
-        ni = library.openni2()
         stream = self.streams.get(sensor) or self.idle.get(sensor)
-        if stream is None or not stream.is_property_supported(ni.c_api.ONI_STREAM_PROPERTY_MIRRORING):
+        if stream is None:
             return False
-        return bool(stream.get_mirroring_enabled())
+        try:  # asked directly: OpenNI2's file player answers but calls the property unsupported
+            return bool(stream.get_mirroring_enabled())
+        except Exception:
+            return False
 
     def _fov(self, stream, sensor: str) -> tuple[float, float]:
         try:

@@ -17,18 +17,27 @@ Two deliberate departures from the bindings' defaults:
   start and stop a Dummy stream, exit, segfault). The operating system releases everything at exit.
   The same thread outlives a stream destroyed right after ``stop`` and later crashes the process,
   which is why :meth:`nodes.openni2.device.Sensor.close` waits a few frame periods in between.
-* Initialisation happens once per process, guarded by a lock, from whichever thread needs it first.
+* Every OpenNI2 call of the process runs on **one long-lived thread** (:func:`call`, :func:`add_poller`).
+  OpenNI2 keeps per-thread error buffers and, when a thread it has not seen calls in, purges the
+  buffers of threads that ended by probing them with ``pthread_kill(thread, 0)`` — undefined
+  behaviour on a finished thread, and a segmentation fault once its stack is unmapped
+  (reproduced: readers on short-lived threads, then a call from the main thread). One thread that
+  never ends avoids the purge entirely. It is a daemon thread, so it never delays process exit.
 """
 
 from __future__ import annotations
 
 import atexit
 import ctypes.util
+import logging
 import os
+import queue
 import sysconfig
 import threading
+from concurrent.futures import Future
 from pathlib import Path
 from types import ModuleType
+from typing import Any, Callable, Protocol
 
 from nodes.runtime.errors import UserError
 
@@ -87,7 +96,13 @@ def find_library(dirs: list[Path] | None = None, explicit: str | None = None) ->
 
 
 def openni2() -> ModuleType:
-    """The initialised ``openni.openni2`` bindings module (loads OpenNI2 on first use)."""
+    """The initialised ``openni.openni2`` bindings module (loads OpenNI2 on first use). Call it, and
+    everything it returns, on the OpenNI2 thread only (see :func:`call`)."""
+    require_thread()
+    return _initialise()
+
+
+def _initialise() -> ModuleType:
     global _loaded
     try:
         from openni import _openni2 as c_api
@@ -117,3 +132,93 @@ def openni2() -> ModuleType:
 def loaded_library() -> Path | None:
     """The library file in use, once :func:`openni2` has loaded it."""
     return _loaded
+
+
+# ----------------------------------------------------------------------------- the OpenNI2 thread
+POLL = 0.1
+_log = logging.getLogger("depthpuppet.openni2")
+
+
+class Poller(Protocol):
+    """Work that lives on the OpenNI2 thread: ``step`` is called over and over (each call should
+    return within about ``budget`` seconds); ``step`` returning False, or raising, ends it."""
+
+    def step(self, budget: float) -> bool: ...
+    def finish(self) -> None: ...
+
+
+class _OpenNIThread:
+    def __init__(self) -> None:
+        self.calls: queue.SimpleQueue = queue.SimpleQueue()
+        self.pollers: list[Poller] = []
+        self.thread = threading.Thread(target=self._main, name="openni2", daemon=True)
+        self.thread.start()
+
+    def _run_call(self, item) -> None:
+        fn, args, kwargs, fut = item
+        if not fut.set_running_or_notify_cancel():
+            return
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except BaseException as e:
+            fut.set_exception(e)
+
+    def _main(self) -> None:
+        while True:
+            if not self.pollers:
+                self._run_call(self.calls.get())
+            while True:
+                try:
+                    self._run_call(self.calls.get_nowait())
+                except queue.Empty:
+                    break
+            budget = POLL / max(1, len(self.pollers))
+            for p in list(self.pollers):
+                try:
+                    keep = p.step(budget)
+                except BaseException:  # a poller must not take the thread down with it
+                    _log.exception("OpenNI2 poller failed")
+                    keep = False
+                if not keep:
+                    self.pollers.remove(p)
+                    try:
+                        p.finish()
+                    except BaseException:
+                        _log.exception("OpenNI2 poller failed to finish")
+
+
+_thread_lock = threading.Lock()
+_worker: _OpenNIThread | None = None
+
+
+def _the_thread() -> _OpenNIThread:
+    global _worker
+    with _thread_lock:
+        if _worker is None:
+            _worker = _OpenNIThread()
+        return _worker
+
+
+def on_thread() -> bool:
+    """Whether the caller is the OpenNI2 thread."""
+    return _worker is not None and threading.current_thread() is _worker.thread
+
+
+def require_thread() -> None:
+    if not on_thread():
+        raise RuntimeError("OpenNI2 called outside the OpenNI2 thread; use nodes.openni2.library.call")
+
+
+def call(fn: Callable[..., Any], *args: Any, timeout: float | None = None, **kwargs: Any) -> Any:
+    """Run ``fn(*args, **kwargs)`` on the OpenNI2 thread and return its result (or raise its
+    exception). Called from the OpenNI2 thread itself, it just calls ``fn``."""
+    if on_thread():
+        return fn(*args, **kwargs)
+    fut: Future = Future()
+    _the_thread().calls.put((fn, args, kwargs, fut))
+    return fut.result(timeout)
+
+
+def add_poller(poller: Poller) -> None:
+    """Start calling ``poller.step`` on the OpenNI2 thread (thread-safe)."""
+    call(_the_thread().pollers.append, poller)

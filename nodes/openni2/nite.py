@@ -161,6 +161,11 @@ class NiteSource:
         self.is_file = sensor.is_file
 
     def open(self) -> None:
+        if self.sensor.is_file and self.sensor.rate <= 0:
+            # OpenNI2's manual playback speed advances only when someone reads the stream, and NiTE2
+            # reads only when told a frame is ready: it would wait forever.
+            self.log.warning("with NiTE2, a recording plays at its recorded speed (rate 0 is not possible)")
+            self.sensor.rate = 1.0
         self.sensor.open(start_depth=False)
         nite2 = self.nite2
         try:

@@ -30,6 +30,10 @@ from .device import Sensor, parse_uri
 def record_oni(uri: str, output: str | Path, frames: int, color: bool = False, progress: bool = True,
                log=None) -> dict:
     """Record ``frames`` depth frames of device ``uri`` to ``output``; returns a summary."""
+    return library.call(_record_oni, uri, output, frames, color, progress, log)
+
+
+def _record_oni(uri, output, frames, color, progress, log) -> dict:
     output = Path(output)
     if frames < 1:
         raise UserError(f"--frames: expected a positive number of frames, got {frames}")
@@ -73,6 +77,10 @@ def record_oni(uri: str, output: str | Path, frames: int, color: bool = False, p
 def oni_to_bag(oni: str | Path, bag: str | Path, color: bool = True, start: float | None = None,
                progress: bool = True, log=None) -> dict:
     """Write every frame of recording ``oni`` to MCAP bag ``bag``; returns a summary."""
+    return library.call(_oni_to_bag, oni, bag, color, start, progress, log)
+
+
+def _oni_to_bag(oni, bag, color, start, progress, log) -> dict:
     from nodes.bag.bagfile import BagWriter
     oni = Path(oni)
     info = oni_file.inspect(oni)

@@ -15,6 +15,10 @@ from nodes.openni2.device import Sensor, parse_uri
 def record_dummy(path: Path, frames: int, color: bool = False) -> list:
     """Record the Dummy device with OpenNI2's Recorder, *without* repairing the file, and return
     the depth images read live while recording (to compare playback against)."""
+    return library.call(_record_dummy, path, frames, color)
+
+
+def _record_dummy(path: Path, frames: int, color: bool) -> list:
     ni = library.openni2()
     sensor = Sensor(parse_uri("dummy"), color=color)
     sensor.open()

@@ -13,8 +13,9 @@ reported the way NiTE2 reports them — millimetres, in the depth stream's mirro
 ``start_skeleton_tracking`` plus a short calibration, LOST after it leaves.
 
 Depth is real: the tracker opens a real OpenNI2 depth stream on the device it is given (the Dummy
-device, or a recording) and every frame carries a real ``OniFrame`` that it releases when the
-frame is released, as NiTE2 does. Like NiTE2, creating a tracker needs the ``NiTE2`` data folder
+device, or a recording), tells its listeners about each new frame from that stream's new-frame
+callback, and every frame carries a real ``OniFrame`` that it releases when the frame is released,
+as NiTE2 does. Like every OpenNI2 call, the tracker's methods are meant for the OpenNI2 thread. Like NiTE2, creating a tracker needs the ``NiTE2`` data folder
 in the working directory, and ``initialize`` needs ``libNiTE2.so`` in the folder it is given.
 ``UserTracker.is_tracking`` returns None, as the bindings' does (their bug).
 """
@@ -24,7 +25,6 @@ from __future__ import annotations
 import ctypes
 import os
 import platform
-import threading
 import time
 import weakref
 from dataclasses import dataclass, field
@@ -199,62 +199,41 @@ class UserTracker(HandleObject):
             device = openni2.Device.open_any()
         self.device = device
         self._stream = device.create_depth_stream()
-        self._stream.start()
         self._smoothing = 0.0
         self._tracking_requested: dict[int, int] = {}  # user id -> frame number of the request
         self._frame_number = 0
-        self._pending = None
-        self._cond = threading.Condition()
         self._listeners: list = []
-        self._running = True
+        # NiTE2 is driven by its depth stream's new-frame callback (called on the driver's thread)
+        self._stream.register_new_frame_listener(self._on_new_depth)
+        self._stream.start()
         HandleObject.__init__(self, ctypes.pointer(_Handle(1)))
         _registered_user_trackers.add(self)
-        self._thread = threading.Thread(target=self._pump, name="nite2-standin", daemon=True)
-        self._thread.start()
 
     @classmethod
     def open_any(cls):
         return UserTracker(None)
 
     def _mirrored(self):
-        s = self._stream
-        if s.is_property_supported(openni2.c_api.ONI_STREAM_PROPERTY_MIRRORING):
-            return bool(s.get_mirroring_enabled())
-        return False
+        try:
+            return bool(self._stream.get_mirroring_enabled())
+        except Exception:  # the stream has no mirroring property: images as the camera sees them
+            return False
 
-    def _pump(self):
-        # NiTE2's own thread: take each depth frame, then tell listeners a frame is ready
-        while self._running:
-            if openni2.wait_for_any_stream([self._stream], 0.1) is None:
-                continue
-            pframe = ctypes.POINTER(openni2.c_api.OniFrame)()
-            openni2.c_api.oniStreamReadFrame(self._stream._handle, ctypes.byref(pframe))
-            with self._cond:
-                if self._pending is not None:
-                    openni2.c_api.oniFrameRelease(self._pending)  # the application did not read it
-                self._pending = pframe
-                self._cond.notify_all()
-            for listener in list(self._listeners):
-                listener._on_ready_for_next_frame(None)
+    def _on_new_depth(self, stream):
+        for listener in list(self._listeners):
+            listener._on_ready_for_next_frame(None)
 
     def _close(self):
-        self._running = False
         for listener in list(self._listeners):
             listener.close()
-        self._thread.join(2.0)
-        with self._cond:
-            if self._pending is not None:
-                openni2.c_api.oniFrameRelease(self._pending)
-                self._pending = None
+        self._stream.unregister_all_new_frame_listeners()
         self._stream.stop()
         time.sleep(STOP_GRACE)  # let the driver's frame thread notice (see nodes/openni2/device.py)
         self._stream.close()
 
     def read_frame(self):
-        with self._cond:
-            while self._pending is None:
-                self._cond.wait()
-            pdepth, self._pending = self._pending, None
+        pdepth = ctypes.POINTER(openni2.c_api.OniFrame)()
+        openni2.c_api.oniStreamReadFrame(self._stream._handle, ctypes.byref(pdepth))  # waits for a frame
         n = self._frame_number
         self._frame_number += 1
         mirrored = self._mirrored()

@@ -28,8 +28,7 @@ def test_the_bindings_default_search_misses_it():
 
 
 def test_loaded_library_works():
-    ni = library.openni2()
-    v = ni.get_version()
+    v = library.call(lambda: library.openni2().get_version())
     assert (v.major, v.minor) == (2, 2)
     assert library.loaded_library().name.startswith("libOpenNI2.so")
 
@@ -54,3 +53,9 @@ def test_library_missing_or_broken_is_one_line_exit_2(setting, expected):
     lines = [l for l in p.output.splitlines() if l.strip() and "NiTE2" not in l]
     assert len(lines) == 1 and lines[0].startswith("depthpuppet: ") and expected in lines[0], p.output
     assert "Traceback" not in p.output
+
+
+def test_openni2_is_only_called_on_its_thread():
+    with pytest.raises(RuntimeError, match="OpenNI2 thread"):
+        library.openni2()
+    assert library.call(library.on_thread) is True

@@ -17,6 +17,10 @@ from nodes.runtime.errors import UserError
 
 def _play(path, seconds: float, speed: float = -1.0) -> list:
     """Frame indices and images OpenNI2's player delivers within ``seconds``."""
+    return library.call(_play_here, path, seconds, speed)
+
+
+def _play_here(path, seconds: float, speed: float) -> list:
     ni = library.openni2()
     dev = ni.Device(str(path).encode())
     stream = dev.create_depth_stream()
@@ -119,7 +123,11 @@ def test_field_of_view_recorded_in_the_file_gives_openni2s_own_geometry(recordin
     dst = tmp_path / "fov.oni"
     hfov, vfov = math.radians(57.0), math.radians(43.0)
     oni_file.insert_properties(src, dst, {1: [oni_file.field_of_view_property(hfov, vfov)]})
-    sensor = Sensor(parse_uri(str(dst)))
+    library.call(_check_fov, dst, hfov, vfov)
+
+
+def _check_fov(path, hfov, vfov) -> None:
+    sensor = Sensor(parse_uri(str(path)))
     sensor.open()
     try:
         assert not sensor.fov_assumed

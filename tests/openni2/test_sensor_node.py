@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import messages as msg
+from nodes.openni2 import library
 from nodes.runtime.testing import TopicProbe, spawn, spin_node, wait_until
 from nodes.sensor_openni2_node import SensorOpenNI2Node
 
@@ -63,7 +64,7 @@ def test_silent_device_is_reopened_and_frames_resume():
     with TopicProbe("/depth", msg.DepthImage) as probe, \
             spin_node(SensorOpenNI2Node, uri="dummy", skeleton="off", reconnect=0.2) as node:
         probe.wait_for(5, timeout=10)
-        node.sensor.streams["depth"].stop()  # the device goes quiet
+        library.call(node.sensor.streams["depth"].stop)  # the device goes quiet
         silent_from = time.monotonic()
         wait_until(lambda: node.reader.reconnects == 1, timeout=10, message="reconnect")
         n = len(probe.received)
