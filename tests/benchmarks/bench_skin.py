@@ -237,85 +237,16 @@ def bench_50k(args, rig, V, F):
     return V2, F2, ours
 
 
-# RiggedFigure joint <- MakeHuman rig joint whose global rotation it takes (same side: +x is left)
-RF_FROM_MH = {"torso_joint_1": "hips", "torso_joint_2": "spine", "torso_joint_3": "chest",
-              "neck_joint_1": "neck", "neck_joint_2": "head"}
-for _s in "LR":
-    RF_FROM_MH.update({f"arm_joint_{_s}_1": f"upperarm.{_s}", f"arm_joint_{_s}_2": f"lowerarm.{_s}",
-                       f"arm_joint_{_s}_3": f"hand.{_s}", f"leg_joint_{_s}_1": f"upperleg.{_s}",
-                       f"leg_joint_{_s}_2": f"lowerleg.{_s}", f"leg_joint_{_s}_3": f"foot.{_s}"})
-
-
-def riggedfigure_from_gltf(mh_rig, stride):
-    """RiggedFigure straight from its .glb while the project has no rig file for it: joints from
-    the skin (parents first), each bone's tail at the child that continues it (or, for a leaf, at
-    the farthest vertex nearest to it along the bone), and poses that give each joint the global
-    rotation of its MakeHuman counterpart in the retargeted mocap."""
-    from types import SimpleNamespace
-    from nodes.forward_kinematics import global_rotations_positions
-    from nodes.skinning.artist_weights import _load_gltf, _node_world_matrices, read_gltf_skin
-    path = DATA / "meshes" / "riggedfigure" / "RiggedFigure.glb"
-    g = read_gltf_skin(path)
-    doc, _ = _load_gltf(path)
-    skin = doc["skins"][0]
-    node_parent = {c: i for i, n in enumerate(doc["nodes"]) for c in n.get("children", [])}
-    joints = skin["joints"]
-    parents = np.array([joints.index(node_parent[j]) if node_parent.get(j) in joints else -1 for j in joints])
-    assert all(p < j for j, p in enumerate(parents)), "glTF joints are not parents-first"
-    heads = _node_world_matrices(doc)[joints][:, :3, 3]
-    V = g["vertices"]
-    tails = np.empty_like(heads)
-    nearest_joint = np.linalg.norm(V[:, None] - heads[None], axis=2).argmin(1)
-    for j in range(len(joints)):
-        incoming = heads[j] - heads[parents[j]] if parents[j] >= 0 else np.array([0.0, 1.0, 0.0])
-        incoming /= np.linalg.norm(incoming)
-        kids = np.flatnonzero(parents == j)
-        if len(kids):
-            tails[j] = heads[kids[np.argmax([(heads[k] - heads[j]) @ incoming for k in kids])]]
-        else:
-            reach = max(((V[nearest_joint == j] - heads[j]) @ incoming).max(initial=0.0), 0.02)
-            tails[j] = heads[j] + reach * incoming
-    names = g["joint_names"]
-    rig = SimpleNamespace(joint_names=names, parents=parents, rest_positions=heads, rest_tails=tails,
-                          up=np.array([0.0, 1.0, 0.0]), n_joints=len(names))
-    # poses: global rotations of the MakeHuman counterparts (a joint without one follows its parent)
-    from nodes.bvh import bvh_positions_nite15, read_bvh
-    from nodes.retarget.retargeter import retarget_sequence
-    mats = []
-    src = [mh_rig.index(RF_FROM_MH[n]) if n in RF_FROM_MH else None for n in names]
-    for bvh in sorted((DATA / "mocap" / "cmu").glob("*.bvh")):
-        P = bvh_positions_nite15(read_bvh(bvh))[::stride]
-        for r in retarget_sequence(mh_rig, P, stamps=np.arange(len(P)) * stride / 120.0):
-            G = np.empty((len(names), 3, 3))
-            for j, s_ in enumerate(src):
-                G[j] = r.global_rotations[s_] if s_ is not None else G[parents[j]]
-            local = np.array([G[j] if parents[j] < 0 else G[parents[j]].T @ G[j] for j in range(len(names))])
-            g_rot, g_pos = global_rotations_positions(parents, heads, local_matrices=local)
-            M = np.empty((len(names), 3, 4))
-            M[:, :, :3] = g_rot
-            M[:, :, 3] = g_pos - (g_rot @ heads[:, :, None])[..., 0]
-            mats.append(M)
-    return rig, V, g["faces"], g, np.stack(mats)
-
-
-def bench_riggedfigure(args, mh_rig):
+def bench_riggedfigure(args):
     from nodes.rig import load_rig
     from nodes.skinning.bone_heat import bone_heat_weights
     from nodes.skinning.mesh_cleanup import weld_vertices
     from nodes.skinning.rig_weights import rig_weights
-    path = REPO / "rigs" / "riggedfigure" / "rig.yaml"
-    if path.is_file():
-        rig = load_rig(path)
-        sw = rig_weights(rig, "heat", use_cache=False)
-        V_all, F_all = sw.vertices, sw.faces
-        artist_all = rig_weights(rig, "artist", use_cache=False).dense.astype(float)
-        mats, _ = mocap_poses(rig, args.stride)
-        source = "rigs/riggedfigure/rig.yaml, retargeted mocap"
-    else:
-        rig, V_all, F_all, g, mats = riggedfigure_from_gltf(mh_rig, args.stride)
-        artist_all = np.asarray(g["weights"].todense())
-        source = ("bones from the .glb (no rigs/riggedfigure yet); poses = global rotations of the "
-                  "MakeHuman joints in the retargeted mocap")
+    rig = load_rig(REPO / "rigs" / "riggedfigure" / "rig.yaml")
+    sw = rig_weights(rig, "heat", use_cache=False)
+    V_all, F_all = sw.vertices, sw.faces
+    artist_all = rig_weights(rig, "artist", use_cache=False).dense.astype(float)
+    mats, _ = mocap_poses(rig, args.stride)
     V, F, inverse = weld_vertices(V_all, F_all)            # seam-split copies merged
     rep = np.empty(len(V), dtype=np.int64)
     rep[inverse] = np.arange(len(V_all))
@@ -333,7 +264,7 @@ def bench_riggedfigure(args, mh_rig):
         rows.append([name, f"{m:.3f}", f"{p:.3f}", f"{d.mean() * 1e3:.1f}", f"{np.percentile(d, 95) * 1e3:.1f}",
                      f"{d.mean() / H * 100:.2f} / {np.percentile(d, 95) / H * 100:.2f}"])
     table(f"Weight quality, RiggedFigure ({len(V_all)} vertices, {len(V)} after merging seams, "
-          f"{rig.n_joints} joints, height {H:.2f} m) vs its artist weights; {len(mats)} mocap poses ({source})",
+          f"{rig.n_joints} joints, height {H:.2f} m) vs its artist weights; {len(mats)} mocap poses",
           ["weights", "L1 mean", "L1 p95", "deform mean mm", "deform p95 mm", "mean / p95 % of height"], rows)
 
 
@@ -471,7 +402,7 @@ def main(argv=None) -> int:
     print(f"\nposes: {len(mats)} from CMU clips {', '.join(clips)} (every {args.stride}th frame)")
     ours = bench_weights(args, rig, V, F, mats)
     V2, F2, ours2 = bench_50k(args, rig, V, F)
-    bench_riggedfigure(args, rig)
+    bench_riggedfigure(args)
     bench_skinning(rig, [(V, F, ours), (V2, F2, ours2)], mats)
     bench_twist(rig, V, F, ours)
     bench_robustness(rig, V, F)
