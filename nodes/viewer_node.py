@@ -150,10 +150,9 @@ class ViewerNode(Node):
         p = self.params
         if (self.received - 1) % p.every_n or (p.max_frames and self.drawn >= p.max_frames):
             return
-        sent = self.worker.offer(self._frame(m, now))
+        if not self.worker.offer(self._frame(m, now)):
+            self.counts["skipped"] += 1  # replaced before the renderer was free: newest only
         self.drawn += 1
-        if not sent:
-            self.counts["skipped"] = self.counts.get("skipped", 0) + 1
 
     def _frame(self, m: msg.MeshVertices, now: float) -> tuple:
         rig_joints = rig_parents = None

@@ -16,12 +16,17 @@ Protocol (one-way pipes, pickled tuples; numpy arrays ride along)::
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import signal
 import threading
 import time
 import traceback
 from dataclasses import dataclass
 from typing import Any, Callable
+
+
+#: scheduling priority of the render process relative to the node (larger = yields more)
+NICENESS = 5
 
 
 @dataclass
@@ -48,6 +53,9 @@ def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
     # process, decides when rendering ends (so the GIF is finished)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    # drawing must never delay the pipeline it shows: on a 2-core machine the renderer would
+    # otherwise take a core from retarget/filter/skin (llvmpipe renders on the CPU)
+    os.nice(NICENESS)
     try:
         scene = _make_scene(cfg)
     except Exception as e:  # e.g. no EGL/OpenGL library, or no display for a window
@@ -98,7 +106,11 @@ def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
 
 
 class RenderWorker:
-    """The node's handle on its render process: latest-frame hand-over and replies."""
+    """The node's handle on its render process: latest-frame hand-over and replies.
+
+    Nothing here blocks the node's loop: a pipe write blocks while the render process is busy
+    or not yet reading (a 160 kB frame is more than a pipe holds), so a sender thread does the
+    writing and the loop only drops the newest frame into a one-frame slot."""
 
     def __init__(self, cfg: RenderConfig, on_reply: Callable[[tuple], Any]) -> None:
         ctx = mp.get_context("spawn")  # a fresh interpreter: no copy of the node's sockets
@@ -109,13 +121,24 @@ class RenderWorker:
         self.process.start()
         self._inbox_r.close()
         self._outbox_w.close()
-        self.busy = True            # until "ready": the renderer is being created
-        self.pending: tuple | None = None
+        self._cond = threading.Condition()
+        self._busy = True              # until "ready": the renderer is being created
+        self._slot: tuple | None = None  # the newest frame not yet handed over
+        self._control: list[tuple] = []  # topology and close messages, in order, before frames
+        self.skipped = 0
         self.closed = threading.Event()
         self.closed_info: dict = {}
         self._on_reply = on_reply
         self._reader = threading.Thread(target=self._read, name="viewer-render-replies", daemon=True)
         self._reader.start()
+        self._sender = threading.Thread(target=self._send, name="viewer-render-sender", daemon=True)
+        self._sender.start()
+
+    @property
+    def busy(self) -> bool:
+        """A frame is being rendered or waits to be: the renderer is not idle."""
+        with self._cond:
+            return self._busy or self._slot is not None
 
     def _read(self) -> None:
         while True:
@@ -129,36 +152,53 @@ class RenderWorker:
             self._on_reply(reply)
         self.closed.set()
 
+    def _send(self) -> None:
+        while True:
+            with self._cond:
+                while not self._control and (self._slot is None or self._busy):
+                    self._cond.wait()
+                if self._control:
+                    item = self._control.pop(0)
+                else:
+                    item, self._slot, self._busy = self._slot, None, True
+            try:
+                self._inbox_w.send(item)
+            except (OSError, ValueError):  # the render process is gone
+                return
+            if item[0] == "close":
+                return
+
     def send_topology(self, faces, rest_vertices) -> None:
-        self._inbox_w.send(("topology", faces, rest_vertices))
+        with self._cond:
+            self._control.append(("topology", faces, rest_vertices))
+            self._cond.notify()
 
     def offer(self, frame: tuple) -> bool:
-        """Hand ``frame`` over if the renderer is free, else keep it as the newest pending one.
-        True if it was sent."""
-        if self.busy:
-            self.pending = frame
-            return False
-        self.busy = True
-        self._inbox_w.send(frame)
-        return True
+        """Make ``frame`` the next one to draw; False if it replaced one that was never drawn."""
+        with self._cond:
+            replaced = self._slot is not None
+            self._slot = frame
+            self.skipped += replaced
+            self._cond.notify()
+        return not replaced
 
     def done_one(self) -> None:
-        """A render finished (or the renderer became ready): send the pending frame, if any."""
-        self.busy = False
-        if self.pending is not None:
-            frame, self.pending = self.pending, None
-            self.offer(frame)
+        """A render finished (or the renderer became ready): the next frame may go."""
+        with self._cond:
+            self._busy = False
+            self._cond.notify()
 
     def close(self, timeout: float = 20.0) -> None:
         """Ask the renderer to finish (write the GIF) and wait for it; kill it if it hangs."""
         if self.process.is_alive():
-            try:
-                self._inbox_w.send(("close",))
-            except (OSError, ValueError):
-                pass
+            with self._cond:
+                self._slot = None
+                self._control.append(("close",))
+                self._cond.notify()
             self.closed.wait(timeout)
             self.process.join(timeout=2.0)
         if self.process.is_alive():
             self.process.kill()
             self.process.join(timeout=2.0)
+        self._sender.join(timeout=1.0)
         self._inbox_w.close()

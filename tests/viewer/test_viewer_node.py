@@ -44,7 +44,7 @@ def test_draws_the_newest_mesh_and_survives_a_restarted_publisher(tmp_path, body
                 mesh.publish(msg.MeshVertices(vertices=vertices + np.float32(0.005 * i), stamp=time.time()))
             # (ZeroMQ's high-water mark of 1 drops the newest messages of a burst while one waits,
             # so the burst's own last frame may never arrive: the next one, once it is idle, must)
-            wait_until(lambda: not viewer.worker.busy and viewer.worker.pending is None, 30, message="idle")
+            wait_until(lambda: not viewer.worker.busy, 30, message="idle")
             mesh.publish(msg.MeshVertices(vertices=vertices, stamp=time.time()))
             last_seq = mesh.node.pub.seq
             # the last frame published is drawn, and is the last drawn

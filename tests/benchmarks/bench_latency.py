@@ -1,0 +1,143 @@
+"""End-to-end latency of the demo graph: sensor stamp → the viewer's receipt of /mesh.
+
+    .venv/bin/python tests/benchmarks/bench_latency.py [--duration 20] [--repeats 2]
+
+Runs ``launch/demo.yaml`` for real (replay of the CMU demo take at 30 Hz, looping, with stamps
+shifted to "now" → retarget → filter → skin with the MakeHuman body, 13,380 vertices → viewer
+rendering headless at 640×480 in its render process), then reads the viewer's
+``receipts.csv`` (one line per /mesh received: source stamp, receipt time). Scenarios:
+
+* ``lag 0`` — the filter without delay: the latency of the machinery (target: median ≤ 10 ms,
+  p99 ≤ 25 ms on 2 cores);
+* ``lag 0 + record + hz`` — the same with ``depthpuppet bag record -a`` and ``depthpuppet topic hz
+  /mesh`` attached: the demo must keep its rate (30 Hz at the viewer, no gaps in the bag);
+* ``lag 4`` — the demo's default filter, whose output for frame t waits for frame t+4: 133 ms of
+  designed delay on top.
+
+The first 2 s of each run are discarded (start-up). Prints a table; the spread is the range of the
+per-run values over the repeats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[2]
+WARMUP_S = 2.0
+#: topics in pipeline order: their subscribers' receipt latency (median of the last 300) per stage
+STAGES = ("/skeleton", "/pose/raw", "/pose", "/mesh")
+
+
+def run_demo(duration: float, lag: int, attach: bool, workdir: Path) -> dict:
+    env = dict(os.environ, DEPTHPUPPET_GRAPH_DIR=str(workdir / "graph"), PYTHONUNBUFFERED="1")
+    (workdir / "graph").mkdir(parents=True, exist_ok=True)
+    out = workdir / "frames"
+    cli = [sys.executable, "-m", "nodes.cli"]
+    attached = []
+    if attach:
+        attached = [subprocess.Popen(cli + ["bag", "record", "-a", "-o", str(workdir / "all.mcap")], env=env, cwd=REPO,
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
+                    subprocess.Popen(cli + ["topic", "hz", "/mesh"], env=env, cwd=REPO, text=True,
+                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)]
+    launch = subprocess.Popen(cli + ["launch", "launch/demo.yaml", f"out:={out}", "loop:=true", f"lag:={lag}",
+                                     "headless:=true"], env=env, cwd=REPO, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True)
+    receipts = out / "receipts.csv"
+    os.environ["DEPTHPUPPET_GRAPH_DIR"] = str(workdir / "graph")
+    from nodes.runtime.testing import TopicProbe
+    import messages as msg
+    probe = TopicProbe("/diagnostics", msg.Diagnostics)
+    probe.__enter__()
+    started = time.monotonic()
+    # the run's clock starts when the first /mesh reaches the viewer
+    while time.monotonic() - started < 60 and not (receipts.exists() and receipts.stat().st_size > 40):
+        time.sleep(0.2)
+    time.sleep(duration)
+    launch.send_signal(signal.SIGINT)
+    log, _ = launch.communicate(timeout=30)
+    hz_text = ""
+    for p in attached:
+        p.send_signal(signal.SIGINT)
+        try:
+            text, _ = p.communicate(timeout=20)
+            hz_text += text or ""
+        except subprocess.TimeoutExpired:
+            p.kill()
+    stages = {}
+    for d in probe.received:  # the last report of each node: latency of what it receives
+        for topic, st in d.stats.get("subscribed", {}).items():
+            if topic in STAGES and "latency_ms" in st:
+                stages[topic] = st["latency_ms"]["median"]
+    probe.__exit__(None, None, None)
+    data = np.loadtxt(receipts, delimiter=",", skiprows=1, ndmin=2)
+    data = data[data[:, 2] >= data[0, 2] + WARMUP_S]
+    latency = data[:, 3]
+    receipt = data[:, 2]
+    result = {"n": len(latency), "median": float(np.median(latency)), "p99": float(np.percentile(latency, 99)),
+              "max": float(latency.max()), "rate": (len(receipt) - 1) / (receipt[-1] - receipt[0]),
+              "log": log, "stages": stages}
+    frames = sorted(out.glob("frame_*.png"))
+    result["rendered_fps"] = len(frames) / max(receipt[-1] - receipt[0] + WARMUP_S, 1e-9)
+    if attach:
+        from nodes.bag.info import bag_info
+        info = bag_info(workdir / "all.mcap")
+        result["bag_mesh"] = info.topics["/mesh"].count if "/mesh" in info.topics else 0
+        result["bag_gaps"] = sum(t.gaps for t in info.topics.values())
+        rates = [float(x) for x in re.findall(r"average rate: ([\d.]+) Hz", hz_text)]
+        result["hz"] = float(np.median(rates[2:] or rates)) if rates else float("nan")
+    return result
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--duration", type=float, default=20.0, help="seconds measured per run")
+    ap.add_argument("--repeats", type=int, default=2)
+    args = ap.parse_args()
+    sys.path.insert(0, str(REPO))
+    import open3d
+
+    print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores (shared), "
+          f"load average {os.getloadavg()[0]:.1f}; Python {platform.python_version()}, open3d {open3d.__version__}")
+    print(f"demo graph, 30 Hz, MakeHuman body (13,380 vertices), viewer 640x480 headless; "
+          f"{args.repeats} run(s) x {args.duration:.0f} s per scenario\n")
+    scenarios = [("lag 0", 0, False), ("lag 0 + record + hz", 0, True), ("lag 4 (default)", 4, False)]
+    header = (f"{'scenario':<22} {'msgs':>6} {'median ms':>18} {'p99 ms':>18} {'max ms':>8} "
+              f"{'/mesh Hz at viewer':>20} {'rendered fps':>13}  attached")
+    print(header)
+    print("-" * len(header))
+    for name, lag, attach in scenarios:
+        runs = []
+        for _ in range(args.repeats):
+            with tempfile.TemporaryDirectory(prefix="bench_latency_") as tmp:
+                runs.append(run_demo(args.duration, lag, attach, Path(tmp)))
+        med = [r["median"] for r in runs]
+        p99 = [r["p99"] for r in runs]
+        rate = [r["rate"] for r in runs]
+        fps = [r["rendered_fps"] for r in runs]
+        all_med = float(np.median(med))
+        extra = ""
+        if attach:
+            extra = (f"bag /mesh {min(r['bag_mesh'] for r in runs)}+ msgs, gaps {max(r['bag_gaps'] for r in runs)}; "
+                     f"topic hz {np.median([r['hz'] for r in runs]):.1f} Hz")
+        print(f"{name:<22} {sum(r['n'] for r in runs):>6} {all_med:>7.2f} ({min(med):.2f}-{max(med):.2f})"
+              f" {np.median(p99):>7.2f} ({min(p99):.1f}-{max(p99):.1f}) {max(r['max'] for r in runs):>8.1f}"
+              f" {np.median(rate):>10.2f} ({min(rate):.1f}-{max(rate):.1f}) {np.median(fps):>13.1f}  {extra}")
+        stage_text = ", ".join(f"{t} {np.median([r['stages'].get(t, np.nan) for r in runs]):.2f}" for t in STAGES)
+        print(f"{'':<22} median latency at each stage's receipt (ms): {stage_text}")
+    print("\ntarget (lag 0): median <= 10 ms, p99 <= 25 ms; the demo keeps 30 Hz with record + hz attached")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
