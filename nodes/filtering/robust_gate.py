@@ -26,7 +26,7 @@ class RobustGate:
         self.scale[:] = self.initial_scale
 
     def thresholds(self) -> np.ndarray:
-        return np.clip(self.k * self.scale, self.floor, self.ceiling)
+        return np.minimum(np.maximum(self.k * self.scale, self.floor), self.ceiling)
 
     def normalized(self, residual: np.ndarray) -> np.ndarray:
         """Residuals in units of the current threshold (> 1 means reject)."""

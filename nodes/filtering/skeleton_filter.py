@@ -95,6 +95,7 @@ class SkeletonFilter:
         self._real = np.zeros(w, dtype=bool)
         self.rejected_run = np.zeros(n_joints, dtype=int)
         self._none = np.zeros(n_joints, dtype=bool)
+        self._blend_gain = 1.0 / max(c.motion_speed - c.rest_speed, 1e-9)
         self._takeback: dict[int, tuple[int, np.ndarray]] = {}   # joint → (first frame of run, history before it)
         self._all = np.ones(n_joints, dtype=bool)
         self.entry_z = np.zeros(n_joints)   # residual / gate at the first frame of the current rejected run
@@ -176,7 +177,8 @@ class SkeletonFilter:
                 gate = gate * gate_scale(conf, cfg.confidence_threshold)
             if (residual < 0.5 * gate).all():
                 self.gate.update(residual, True)
-                self.bones.update(x, self._all)
+                if self.smoother.count % 4 == 0:   # bone lengths change slowly: sample them
+                    self.bones.update(x, self._all)
                 return x, self._none
         mirror = np.asarray(self.mirror)
         swap_mask = np.zeros(n, dtype=bool)
@@ -315,7 +317,7 @@ class SkeletonFilter:
             at_rest, velocity = rest
             speed = np.sqrt(np.einsum("ij,ij->i", velocity, velocity)) * self.cfg.rate_hz
             c = self.cfg
-            a = np.clip((speed - c.rest_speed) / (c.motion_speed - c.rest_speed), 0.0, 1.0)[:, None]
+            a = np.minimum(np.maximum((speed - c.rest_speed) * self._blend_gain, 0.0), 1.0)[:, None]
             out = at_rest + a * (out - at_rest)
         return FilteredSkeleton(out, self._confidence[lag_slot].copy(), self._flags[lag_slot].copy(),
                                 int(self._frame_flags[lag_slot]), self._tags[lag_slot])

@@ -344,9 +344,10 @@ def main() -> int:
             print(f"| {tid} {label} | {mname} | {j.mean():.2f} | {pct(j, 95):.2f} | {fl} | {lag_text} |")
 
     # ------------------------------------------------------------------ table 4: compute
-    print("\n## Compute per frame (µs; median of 5 runs over 1000 frames, spread min–max)\n")
-    truth = next(iter(clips.values()))
-    take = simulate(np.concatenate([truth] * 4)[:1000], RATE, 7)
+    longest = max(clips, key=lambda k: len(clips[k]))
+    print(f"\n## Compute per frame (µs; median of 5 runs over {longest}, {len(clips[longest])} frames, "
+          "spread min–max)\n")
+    take = simulate(clips[longest], RATE, 7)
     rots, roots = retarget_all(rig, take.positions.astype(float), take.confidence.astype(float))
     rows = {
         "ours /skeleton (15 joints), lag 4": lambda: _time_skeleton(take),
@@ -354,7 +355,7 @@ def main() -> int:
         "Holt default (15 joints)": lambda: _time_call(KinectHoltFilter(HOLT_PRESETS["default"]).step,
                                                        take.positions, take.confidence),
         "One Euro reference package (45 scalar filters)": lambda: _time_call(
-            OneEuroPositions(15, RATE).step, take.positions, np.arange(1000) / RATE),
+            OneEuroPositions(15, RATE).step, take.positions, np.arange(len(take.positions)) / RATE),
     }
     print("| filter | median | min – max |")
     print("|---|---:|---:|")

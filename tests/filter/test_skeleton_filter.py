@@ -164,3 +164,17 @@ def test_crossed_limbs_on_the_first_frame_are_uncrossed():
     outs = run(SkeletonFilter(SkeletonFilterConfig(lag=0)), np.stack([legs] + [x] * 5))
     assert outs[0].flags & FLAG_OUTLIER
     np.testing.assert_allclose(outs[0].positions, x)
+
+
+@pytest.mark.parametrize("offset", [0.12, 0.2, 0.4])
+def test_a_short_snap_is_flagged_whole_and_nothing_after_it(offset):
+    """A hand displaced rigidly for two frames, then back: both frames flagged, whatever the size
+    of the jump relative to the gate (small jumps are first taken back as motion, then reverted)."""
+    truth = moving_skeleton(120, seed=10)
+    x = truth + np.random.default_rng(1).normal(scale=0.003, size=truth.shape)
+    x[70:72, J["R_HAND"]] += (offset, 0.0, 0.0)
+    outs = run(SkeletonFilter(SkeletonFilterConfig(lag=4)), x)
+    flagged = [o.tag for o in outs if o.flags & FLAG_OUTLIER]
+    assert flagged == [70, 71]
+    y = np.array([o.positions for o in outs])
+    assert np.linalg.norm(y[70:72, J["R_HAND"]] - truth[70:72, J["R_HAND"]], axis=1).max() < 0.04
