@@ -85,6 +85,7 @@ class Node:
         self._subs: list[Subscription] = []
         self._timers: list[_Timer] = []
         self._stop = threading.Event()
+        self.ready = threading.Event()  # set once setup() has run and discovery was read
         self._started = time.time()
         self._calls: list[tuple[Callable, tuple]] = []
         self._calls_lock = threading.Lock()
@@ -182,6 +183,7 @@ class Node:
             self.setup()
             self.timer(self.DIAGNOSTICS_PERIOD, self._publish_diagnostics)
             self._refresh_discovery(force=True)
+            self.ready.set()
             self._loop()
         finally:
             try:

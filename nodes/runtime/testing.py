@@ -47,6 +47,9 @@ def spin_node(node_or_class: Node | type[Node], **params: Any) -> Iterator[Node]
     thread = threading.Thread(target=target, name=f"node-{node.name}", daemon=True)
     thread.start()
     try:
+        wait_until(lambda: node.ready.is_set() or errors or not thread.is_alive(), 30, message=f"{node.name} set up")
+        if errors:
+            raise errors.pop()
         yield node
     finally:
         node.shutdown()
@@ -134,7 +137,6 @@ class TopicPublisher:
 
     def __enter__(self) -> "TopicPublisher":
         self._cm.__enter__()
-        wait_until(lambda: hasattr(self.node, "pub"), 5.0, message="publisher set up")
         return self
 
     def __exit__(self, *exc: Any) -> None:

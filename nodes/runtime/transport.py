@@ -5,9 +5,9 @@ Each node binds two XPUB sockets, one per queue policy, and registers both endpo
 * ``reliable`` — send high-water mark ``DEPTHPUPPET_SNDHWM`` (default 200 messages per
   subscriber); for subscriptions with ``queue=N`` (a recorder, the next stage of the pipeline),
   which also set their receive high-water mark to N.
-* ``latest`` — high-water mark 1 at both ends; for ``queue="latest"`` subscriptions (a viewer),
-  which also drain everything that has arrived and deliver only the newest message. A slow
-  viewer therefore sees fresh frames instead of a growing backlog.
+* ``latest`` — send high-water mark 1; for ``queue="latest"`` subscriptions (a viewer), which
+  drain everything that has arrived and deliver only the newest message. A slow viewer therefore
+  sees fresh frames instead of a growing backlog.
 
 A PUB socket never blocks: when one subscriber's queue is full, messages to *that* subscriber are
 dropped and it counts them as missed from the sequence numbers; the publisher and the other
@@ -124,9 +124,10 @@ class Stats:
     """Counts and a window of recent latencies for one topic at one end."""
 
     def __init__(self) -> None:
-        self.count = 0
-        self.missed = 0
-        self.rejected = 0
+        self.count = 0      # received (including skipped)
+        self.missed = 0     # never arrived: gaps in the sequence numbers
+        self.skipped = 0    # arrived but superseded by a newer one ("latest" subscriptions)
+        self.rejected = 0   # malformed
         self.times: deque[float] = deque(maxlen=300)
         self.latency: deque[float] = deque(maxlen=300)  # receipt - source stamp, seconds
         self.hop: deque[float] = deque(maxlen=300)      # receipt - publish time, seconds
@@ -141,6 +142,8 @@ class Stats:
         out = {"count": self.count, "rate_hz": round(self.rate(), 2)}
         if self.latency or self.hop or self.missed or self.rejected:
             out.update(missed=self.missed, rejected=self.rejected)
+        if self.skipped:
+            out["skipped"] = self.skipped
         for key, values in (("latency_ms", self.latency), ("hop_ms", self.hop)):
             if values:
                 a = np.fromiter(values, float) * 1e3
@@ -198,6 +201,9 @@ class Publisher:
             send_frames(socket, self._last)
 
 
+#: receive queue of "latest" subscriptions (messages); see Subscription
+LATEST_QUEUE = 64
+
 #: below this size a frame is copied: cheaper than tracking a zero-copy buffer
 ZERO_COPY_BYTES = 1 << 16
 
@@ -228,7 +234,10 @@ class Subscription:
         self.last_reject = ""
         self.sock = ctx.socket(zmq.SUB)
         self.sock.setsockopt(zmq.LINGER, 0)
-        self.sock.setsockopt(zmq.RCVHWM, 1 if queue == "latest" else queue)
+        # "latest": a roomy receive queue lets ZeroMQ's I/O thread pull everything off the wire
+        # at once, so the drain in receive() sees it all and delivers the newest; with a queue of
+        # 1 the backlog would wait in the kernel's socket buffers and arrive in order, stale
+        self.sock.setsockopt(zmq.RCVHWM, LATEST_QUEUE if queue == "latest" else queue)
         self.sock.setsockopt(zmq.MAXMSGSIZE, max_message_bytes())
         curve = _curve()
         if curve:
@@ -248,6 +257,8 @@ class Subscription:
 
     def receive(self, max_messages: int = 64) -> list:
         """Read what has arrived (the newest only, for "latest"); return what to deliver."""
+        if self.policy == "latest":
+            max_messages = 4 * LATEST_QUEUE
         batch = []
         sock = self.sock
         # ask EVENTS rather than catch zmq.Again: an exception per wake-up costs more than the read
@@ -255,7 +266,8 @@ class Subscription:
             batch.append(sock.recv_multipart(copy=False))
         if self.policy == "latest" and len(batch) > 1:
             for frames in batch[:-1]:
-                self._account(frames)
+                if self._account(frames):
+                    self.stats.skipped += 1
             batch = batch[-1:]
         return batch
 
