@@ -42,3 +42,21 @@ def test_every_shared_mesh_rigs(shared_data, name):
     for joint, extreme in (("hand.L", np.argmax(V[:, 0])), ("hand.R", np.argmin(V[:, 0])),
                            ("head", np.argmax(V[:, 1]))):
         assert W[extreme].argmax() in [rig.index(joint), rig.parents[rig.index(joint)]], (name, joint)
+
+
+def test_riggedfigure_seam_copies_get_the_same_weights_and_follow_the_artist():
+    from nodes.skinning.rig_weights import rig_weights
+    rig = load_rig(REPO / "rigs" / "riggedfigure" / "rig.yaml")
+    heat = rig_weights(rig, "heat", use_cache=False)
+    artist = rig_weights(rig, "artist", use_cache=False)
+    V = heat.vertices
+    _, first, inverse = np.unique(np.round(V, 7), axis=0, return_index=True, return_inverse=True)
+    assert len(first) < len(V) / 2                                  # the file is split at seams
+    np.testing.assert_allclose(heat.dense, heat.dense[first][inverse.ravel()], atol=1e-6)
+    # the distal parts (hands, forearms, toes, head) go to the joint the artist gave them; the
+    # rings at the joints of this 130-vertex figure are a coin toss either way
+    distal = [rig.index(f"{part}_{side}_{k}") for side in "LR" for part, k in
+              (("arm_joint", 2), ("arm_joint", 3), ("leg_joint", 5))] + [rig.index("neck_joint_2")]
+    owned = np.isin(artist.dense.argmax(1), distal) & (artist.dense.max(1) > 0.9)
+    assert owned.sum() > 50
+    assert (heat.dense[owned].argmax(1) == artist.dense[owned].argmax(1)).mean() > 0.95
