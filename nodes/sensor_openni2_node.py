@@ -69,7 +69,7 @@ class SensorOpenNI2Node(Node):
                 self.skeleton_pub = self.publisher("/skeleton", msg.Skeleton)
         self.depth_pub = self.publisher("/depth", msg.DepthImage)
         self.color_pub = self.publisher("/color", msg.ColorImage) if p.color else None
-        self.clock = StampClock()
+        self.clock = StampClock(track_drift=not sensor.is_file)
         self.counts = {"depth": 0, "color": 0, "skeleton": 0}
         self.sensor = sensor
         self.reader = SensorReader(

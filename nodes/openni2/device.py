@@ -364,30 +364,44 @@ class Sensor:
 
 
 class StampClock:
-    """Maps a device clock (µs since the device started, or since a recording began) to Unix time:
-    anchored at the first frame, re-anchored when the device clock jumps back by more than
-    ``jump`` seconds (a looped recording) or on :meth:`reset` (a reopened device). Depth and
-    colour share one clock, so their small ordering differences do not re-anchor it. Stamps never
-    go backwards: a new anchor falls at least one ``period`` after the last stamp (a recording
-    played faster than real time runs ahead of the wall clock)."""
+    """Maps a device clock (µs since the device started, or since a recording began) to Unix time.
 
-    def __init__(self, jump: float = 0.25, period: float = 1 / 30) -> None:
+    Anchored at the first frame. ``track_drift`` (live devices) lets the offset follow the host
+    clock slowly (time constant ``drift_tau`` seconds): the device clock's frame-to-frame precision
+    is kept while a clock that runs fast or slow (the Dummy device stamps 33.0 ms per frame but
+    delivers every ~33.2 ms) does not wander away from Unix time. Without it (recordings) stamps
+    keep the recorded timing exactly. Re-anchored when the device clock jumps back by more than
+    ``jump`` seconds (a looped recording) or on :meth:`reset` (a reopened device). Depth and
+    colour share one clock. Stamps never go backwards: a new anchor falls at least one ``period``
+    after the last stamp (a recording played faster than real time runs ahead of the wall clock).
+    """
+
+    def __init__(self, track_drift: bool = False, drift_tau: float = 10.0, jump: float = 0.25,
+                 period: float = 1 / 30) -> None:
         self._offset: float | None = None
         self._last_us = -1
         self._last_stamp = -math.inf
         self._jump_us = jump * 1e6
         self._period = period
+        self._track = track_drift
+        self._tau = drift_tau
+        self._last_now: float | None = None
 
     def reset(self) -> None:
         """Anchor again at the next frame (the device was reopened: its clock restarted)."""
         self._offset = None
 
-    def stamp(self, timestamp_us: int) -> float:
+    def stamp(self, timestamp_us: int, now: float | None = None) -> float:
+        now = time.time() if now is None else now
         t = timestamp_us * 1e-6
         if self._offset is None or timestamp_us < self._last_us - self._jump_us:
-            self._offset = max(time.time(), self._last_stamp + self._period) - t
+            self._offset = max(now, self._last_stamp + self._period) - t
             self._last_us = timestamp_us
+        elif self._track and self._last_now is not None:
+            alpha = min(1.0, max(0.0, now - self._last_now) / self._tau)
+            self._offset += alpha * ((now - t) - self._offset)
+        self._last_now = now
         self._last_us = max(self._last_us, timestamp_us)
-        stamp = self._offset + t
-        self._last_stamp = max(self._last_stamp, stamp)
+        stamp = max(self._offset + t, self._last_stamp + 1e-6)
+        self._last_stamp = stamp
         return stamp
