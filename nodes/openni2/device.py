@@ -386,12 +386,15 @@ class StampClock:
         self._track = track_drift
         self._tau = drift_tau
         self._last_now: float | None = None
+        self._prev: tuple[int, float] = (-1, 0.0)
 
     def reset(self) -> None:
         """Anchor again at the next frame (the device was reopened: its clock restarted)."""
         self._offset = None
 
     def stamp(self, timestamp_us: int, now: float | None = None) -> float:
+        if self._offset is not None and timestamp_us == self._prev[0]:
+            return self._prev[1]  # the same frame (a skeleton with its depth frame): the same stamp
         now = time.time() if now is None else now
         t = timestamp_us * 1e-6
         if self._offset is None or timestamp_us < self._last_us - self._jump_us:
@@ -404,4 +407,5 @@ class StampClock:
         self._last_us = max(self._last_us, timestamp_us)
         stamp = max(self._offset + t, self._last_stamp + 1e-6)
         self._last_stamp = stamp
+        self._prev = (timestamp_us, stamp)
         return stamp

@@ -44,3 +44,10 @@ def test_reset_anchors_at_the_next_frame():
     c.stamp(900_000, now=50.0)
     c.reset()
     assert c.stamp(33_000, now=60.0) == pytest.approx(60.0)
+
+
+def test_same_frame_same_stamp():
+    c = StampClock(track_drift=True)
+    a = c.stamp(33_000, now=10.0)
+    assert c.stamp(33_000, now=10.004) == a
+    assert c.stamp(66_000, now=10.04) > a
