@@ -1,9 +1,10 @@
 """The retarget pipeline for one performer → one rig, frame by frame (paper §2.1 and its fixes).
 
 Per frame: guard the input (missing / low-confidence joints held or predicted, flagged) → add
-PELVIS → turn the points into the character frame → push hands out of the torso → solve global
-bone rotations (``absolute`` or ``paper``) → local rotations, joint-limit cones → forward
-kinematics → root translation (performer's pelvis motion scaled by the leg-length ratio, height
+PELVIS → turn the points into the character frame → solve global bone rotations (``absolute``
+or ``paper``) → local rotations, joint-limit cones → forward kinematics → hands inside the
+*character's* torso pushed out and the arms re-solved (the character's proportions decide, not
+the performer's) → root translation (performer's pelvis motion scaled by the leg-length ratio, height
 above the ankle level of the floor) → foot-contact fix. Output: a Pose's fields.
 
 ``Retargeter.step`` is the whole thing; :func:`retarget_sequence` runs it over an array of frames.
@@ -80,6 +81,8 @@ class Retargeter:
         for j, pts in self.plan.sensor_of_joint.items():
             self._deps[j, list(pts)] = True
         self._feet_joints = [f[2] for f in self.plan.foot_landmarks]
+        self._foot_carrier = np.array([f[0] for f in self.plan.foot_landmarks])
+        self._foot_offset = np.array([f[1] for f in self.plan.foot_landmarks]) - rig.rest_positions[self._foot_carrier]
         self._subtree = {j: [k for k in range(J) if self._descends(k, j)] for j, *_ in self.plan.limits}
         names = msg.joint_sets.NITE15_JOINTS + ("PELVIS",)
         self._lm_carrier = np.array([rig.landmarks[n].joint for n in names])
@@ -129,10 +132,6 @@ class Retargeter:
         flags16[PELVIS] = pflags[NITE["L_HIP"]] | pflags[NITE["R_HIP"]]
         Pc = P @ plan.C.T
         pushed = np.zeros(2, dtype=bool)
-        if self.hand_constraint:
-            Pc, pushed = push_hands_out_of_torso(Pc, *self.torso)
-            flags16[NITE["L_HAND"]] |= msg.FLAG_CONSTRAINED * pushed[0]
-            flags16[NITE["R_HAND"]] |= msg.FLAG_CONSTRAINED * pushed[1]
 
         twist_before = self.state.twist.copy()
         L, G, pos, constrained = self._solve(Pc, dt)
@@ -169,13 +168,17 @@ class Retargeter:
             flip = (quat * self._last_quat).sum(axis=1) < 0
             quat[flip] *= -1.0
         self._last_quat = quat
-        jflags = np.bitwise_or.reduce(np.where(self._deps, flags16[None, :], 0), axis=1).astype(np.uint8)
+        if flags16.any():
+            jflags = np.bitwise_or.reduce(np.where(self._deps, flags16[None, :], 0), axis=1).astype(np.uint8)
+        else:
+            jflags = np.zeros(self.rig.n_joints, dtype=np.uint8)
         if constrained:
             jflags[constrained] |= msg.FLAG_CONSTRAINED
         if contact.any():
             for k in np.flatnonzero(contact):
                 jflags[self._feet_joints[k]] |= msg.FLAG_CONTACT
-        frame_flags = int(np.bitwise_or.reduce(flags16)) | (msg.FLAG_CONSTRAINED if constrained else 0)
+        frame_flags = (int(np.bitwise_or.reduce(flags16)) if flags16.any() else 0) | (
+            msg.FLAG_CONSTRAINED if constrained else 0)
         result = RetargetResult(
             rotations=quat.astype(np.float32), root_translation=translation.astype(np.float32),
             joint_flags=jflags, flags=frame_flags, global_rotations=G, positions=pos, points=Pc,
@@ -237,11 +240,15 @@ class Retargeter:
         if self.floor_height is not None:
             ankle_level = self.floor_height + self.ankle_height
         else:
+            # 10th percentile of the lower ankle's height over the last 240 frames, refreshed
+            # every 8 frames (and on each of the first 8).
             self._ankle_hist[self._ankle_n % len(self._ankle_hist)] = feet_h.min()
             self._ankle_n += 1
-            hist = self._ankle_hist[: min(self._ankle_n, len(self._ankle_hist))]
-            q = max(int(0.1 * (len(hist) - 1)), 0)
-            ankle_level = float(np.partition(hist, q)[q])
+            if self._ankle_n <= 8 or self._ankle_n % 8 == 0:
+                hist = self._ankle_hist[: min(self._ankle_n, len(self._ankle_hist))]
+                q = max(int(0.1 * (len(hist) - 1)), 0)
+                self._ankle_level = float(np.partition(hist, q)[q])
+            ankle_level = self._ankle_level
         pelvis = P[PELVIS]
         if self._pelvis0 is None:
             self._pelvis0 = pelvis.copy()
@@ -256,8 +263,8 @@ class Retargeter:
         before = self.contact.planted.copy()
         feet_cam_h = P[list(_FEET)] - np.outer(feet_h, up_c)
         planted = self.contact.detect(feet_h - ankle_level, feet_cam_h, self._dt)
-        feet_char = np.array([pos[c] + G[c] @ (p - self.rig.rest_positions[c])
-                              for c, p, _ in plan.foot_landmarks]) + translation
+        c = self._foot_carrier
+        feet_char = pos[c] + (G[c] @ self._foot_offset[:, :, None])[..., 0] + translation
         translation = translation + self.contact.correct(feet_char, self.horizontal, planted & ~before)
         return translation, planted
 

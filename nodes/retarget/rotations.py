@@ -15,34 +15,35 @@ import numpy as np
 EPS = 1e-9
 
 
+_ONES = np.ones(3)
+
+
 def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise dot products."""
-    return (a * b).sum(axis=-1)
+    return (a * b) @ _ONES
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross products (``np.cross`` costs ~10 µs of argument handling per call)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
+    """Row-wise cross products ``[a]× b`` (``np.cross`` costs ~10 µs of argument handling)."""
+    if a.shape != b.shape:
+        a, b = np.broadcast_arrays(a, b)
+    return (skew(a) @ b[..., None])[..., 0]
 
 
 def unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rows of ``v`` normalised, and their norms (rows of zero length stay zero)."""
-    n = np.sqrt((v * v).sum(axis=-1))
+    n = np.sqrt((v * v) @ _ONES)
     return v / np.maximum(n, EPS)[..., None], n
 
 
+# skew(v) = v @ _SKEW reshaped to 3×3 (one product instead of six element assignments).
+_SKEW = np.zeros((3, 9))
+_SKEW[2, 1], _SKEW[1, 2], _SKEW[2, 3], _SKEW[0, 5], _SKEW[1, 6], _SKEW[0, 7] = -1, 1, 1, -1, -1, 1
+
+
 def skew(v: np.ndarray) -> np.ndarray:
-    out = np.zeros(v.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
+    """Cross-product matrices [v]× of the rows of ``v``."""
+    return (v @ _SKEW).reshape(v.shape[:-1] + (3, 3))
 
 
 def any_perpendicular(a: np.ndarray) -> np.ndarray:

@@ -131,8 +131,8 @@ def solve_absolute(plan: Plan, P: np.ndarray, state: SolverState, dt: float = 1 
 
     v1 = P[state.lb] - P[state.la]
     v2 = P[state.lc] - P[state.lb]
-    d1, _ = unit(v1)
-    d2, _ = unit(v2)
+    d1, len1 = unit(v1)
+    d2, len2 = unit(v2)
     Pref = G[state.lref]
     r1w = np.einsum("nij,nj->ni", Pref, state.r1)
     n_ref = np.einsum("nij,nj->ni", min_rotation(r1w, d1) @ Pref, state.n0)
@@ -143,9 +143,9 @@ def solve_absolute(plan: Plan, P: np.ndarray, state: SolverState, dt: float = 1 
     folded = state.fold & (np.abs(phi_meas) > 0.5 * np.pi)      # knee bent the other way
     phi_meas = np.where(folded, phi_meas - np.copysign(np.pi, phi_meas), phi_meas)
     # Distance of the middle joint from the line through the outer two.
-    offset = np.sqrt((cross(v1, v2) ** 2).sum(axis=1)) / np.maximum(np.sqrt(((v1 + v2) ** 2).sum(axis=1)), 1e-9)
+    offset = len1 * len2 * sin_b / np.maximum(unit(v1 + v2)[1], 1e-9)
     w = _smoothstep(bend, _LOW, _HIGH) * _smoothstep(offset, BEND_OFFSET_LOW_M, BEND_OFFSET_HIGH_M)
-    delta = np.angle(np.exp(1j * (phi_meas - state.twist)))
+    delta = (phi_meas - state.twist + np.pi) % (2 * np.pi) - np.pi
     step = np.clip(w * delta, -_RATE * dt, _RATE * dt)
     phi = np.clip(state.twist + step, -state.twist_max, state.twist_max)
     state.twist = phi
