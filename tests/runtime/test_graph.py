@@ -83,13 +83,14 @@ def test_topic_echo_attaches_to_a_running_graph(tmp_path):
     with spawn(["depthpuppet", "launch", str(launch)]) as proc:
         proc.wait_for_output("[listener] received", timeout=30)
         with spawn(["depthpuppet", "topic", "echo", "/skeleton/relayed", "-n", "3"]) as echo:
-            assert echo.wait(timeout=30) == 0
-        assert echo.output.count("--- Skeleton seq=") == 3
+            assert echo.wait(timeout=30) == 0, echo.output
+        assert echo.output.count("--- Skeleton seq=") == 3, echo.output
         assert "positions: float32[15, 3]" in echo.output
         # the graph did not notice: the listener keeps counting without misses
         n = proc.output.count("[listener] received")
         wait_until(lambda: proc.output.count("[listener] received") > n, 15, message="listener continues")
-        assert "missed=0" in [line for line in proc.output.splitlines() if "[listener]" in line][-1]
+        last = [line for line in proc.output.splitlines() if "[listener] received" in line][-1]
+        assert "missed=0" in last, proc.output
 
 
 def test_sigkilled_node_is_respawned_and_the_graph_continues(tmp_path):
