@@ -5,8 +5,10 @@ Opens a device by URI — any connected device, a specific one, OpenNI2's Dummy 
 pinhole intrinsics from the device's field of view), ``/color`` when ``color`` is set, and
 ``/skeleton`` from NiTE2 when it is installed (:mod:`nodes.openni2.nite`; without it the node says
 so once and publishes depth only — the tracker node then makes skeletons). All OpenNI2 calls run
-on a reader thread that hands frames to the node's loop; a live device that goes silent is
-reopened every ``reconnect`` seconds; a recording ends the node (status 0) unless ``loop``.
+on the process's OpenNI2 thread (:mod:`nodes.openni2.reader`), which hands frames to the node's
+loop; a live device that goes silent is reopened every ``reconnect`` seconds; a recording ends
+the node (status 0) unless ``loop``. Stamps: live frames keep the device clock's spacing, slowly
+tied to Unix time; recorded frames keep the recorded timing.
 """
 
 from __future__ import annotations
