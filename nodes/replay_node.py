@@ -23,6 +23,10 @@ lose data; two mechanisms prevent it:
    acknowledgement comes for ``ack_timeout`` seconds (the pipeline dropped a frame on purpose,
    e.g. a filter that rejects it without output), the oldest is given up and counted in the
    ``ack_timeouts`` diagnostic, so a replay never hangs.
+3. *Drain at the end.* What is still queued in ZeroMQ when a process exits is discarded, so at
+   the end of the bag the node waits (up to ``drain_timeout``) until the ``/diagnostics`` of
+   every node subscribed to its topics count all it published (for a ``*`` subscriber, at least
+   as many messages as it published in total).
 
 Stamps are kept as recorded (``restamp: true`` shifts them so that playback starts "now", which
 makes end-to-end latency diagnostics read as for a live sensor).
@@ -42,11 +46,13 @@ from nodes.bag.info import bag_info
 from nodes.bag.player import PlayItem, play_items, played_span
 from nodes.runtime import Node, Parameter
 from nodes.runtime.discovery import Directory
+from nodes.runtime.errors import UserError
 from nodes.runtime.paths import resolve
 
-#: how long a subscriber to every topic ("*", e.g. ``bag record -a``) must have been listed in
-#: the discovery directory before it counts as connected (it connects on its next scan).
-WILDCARD_SETTLE_S = 0.3
+#: decoded messages the reader thread keeps ready ahead of the loop
+READ_AHEAD = 64
+#: the first message is scheduled this long after it is read
+START_DELAY_S = 0.05
 
 
 class ReplayNode(Node):
@@ -62,6 +68,8 @@ class ReplayNode(Node):
         Parameter("pace_on", str, "", description="fast mode: topic whose stamps acknowledge consumed frames"),
         Parameter("window", int, 4, range=(1, 10000), description="fast mode with pace_on: frames in flight"),
         Parameter("ack_timeout", float, 2.0, range=(0.01, 3600.0), description="fast mode: give up on an ack after (s)"),
+        Parameter("drain_timeout", float, 10.0, range=(0.0, 3600.0),
+                  description="fast mode: at the end, wait up to this long for subscribers to catch up (s)"),
         Parameter("wait_for", list, [], description="topics that need a subscriber before playing starts"),
         Parameter("wait_timeout", float, 10.0, range=(0.0, 3600.0), description="start anyway after (s)"),
         Parameter("restamp", bool, False, description="shift stamps so that playback starts now"),
@@ -76,7 +84,6 @@ class ReplayNode(Node):
         self.info = bag_info(self.path, allow_truncated=p.allow_truncated)
         unknown = [t for t in p.topics if t not in self.info.topics]
         if unknown:
-            from nodes.runtime.errors import UserError
             raise UserError(f"{p.bag}: topic {unknown[0]!r} is not in the bag (it has {', '.join(self.info.topics)})")
         played = [t for t in self.info.topics if not p.topics or t in p.topics]
         self.pubs = {t: self.publisher(t, msg.TYPES[self.info.topics[t].type_name], latched=self.info.topics[t].latched)
@@ -87,27 +94,40 @@ class ReplayNode(Node):
             self.wait_topics = ["/skeleton"] if "/skeleton" in self.pubs else list(self.pubs)
         else:
             self.wait_topics = []
-        self._directory = Directory()
-        self._wildcard_seen: dict[str, float] = {}
-        self._ready = threading.Event()
-        self._pending = threading.Semaphore(256)      # items handed to the loop, not yet published
-        self._in_flight: deque[float] = deque()       # fast mode with pace_on: unacknowledged stamps
-        self._credit = threading.Condition()
-        self._last_ack = time.monotonic()
         self.published = 0
         self.ack_timeouts = 0
-        self._stamp_shift = 0.0
+        self._ready = threading.Event()
+        self._queue: deque[PlayItem | None] = deque()   # read ahead by the thread, published by the loop
+        self._slots = threading.Semaphore(READ_AHEAD)
+        self._timer = None                               # the one-shot timer of the next publish
+        self._t_wall0: float | None = None              # monotonic time of bag offset 0
+        self._in_flight: deque[float] = deque()          # fast mode with pace_on: unacknowledged stamps
+        self._credit = threading.Condition()
+        self._last_ack = time.monotonic()
+        if not p.fast:
+            # the reader thread must not hold the GIL for the default 5 ms when a message is due
+            sys.setswitchinterval(min(sys.getswitchinterval(), 0.0005))
         if p.fast:
             # back-pressure instead of drops on the reliable socket (see the module docstring)
             self._pub_sockets[0].setsockopt(zmq.XPUB_NODROP, 1)
         if p.pace_on:
             self.subscribe(p.pace_on, None, self._on_ack, queue=1000)
+        self._diagnostics: dict[str, dict] = {}
+        if p.fast:
+            self.subscribe("/diagnostics", msg.Diagnostics, self._on_diagnostics, queue=100)
+            self._directory = Directory()
         self._wait_started = time.monotonic()
         self._wait_timer = self.timer(0.01, self._check_ready)
-        self._thread = threading.Thread(target=self._play, name="replay-reader", daemon=True)
+        self._thread = threading.Thread(target=self._read, name="replay-reader", daemon=True)
         self._thread.start()
         first, last, n = played_span(self.info, p.topics, p.start)
-        self.log.info("playing %s: %d messages, %.1f s, on %s%s", self.path, n, last - first, ", ".join(self.pubs),
+        self._span = last - first
+        self._bar = None
+        if p.progress and sys.stderr.isatty():
+            from tqdm import tqdm
+            self._bar = tqdm(total=round(self._span, 1), unit="s", desc=self.path.name, leave=False,
+                             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s [{elapsed}<{remaining}]")
+        self.log.info("playing %s: %d messages, %.1f s, on %s%s", self.path, n, self._span, ", ".join(self.pubs),
                       " (fast)" if p.fast else f" at rate {p.rate:g}")
 
     # ----------------------------------------------------------------- loop thread
@@ -115,13 +135,8 @@ class ReplayNode(Node):
         pub = self.pubs.get(topic)
         if pub is not None and pub.subscriber_count > 0:
             return True
-        now = time.monotonic()
-        for r in self._directory.records():
-            if r.subscribes.get("*") is not None and r.name != self.name:
-                seen = self._wildcard_seen.setdefault(r.instance, now)
-                if now - seen >= WILDCARD_SETTLE_S:
-                    return True
-        return False
+        # subscribers to every topic ("*", e.g. bag record -a) are counted by the runtime per node
+        return sum(getattr(self, "_wildcards", {}).values()) > 0
 
     def _check_ready(self) -> None:
         if self._ready.is_set():
@@ -135,10 +150,38 @@ class ReplayNode(Node):
         self._wait_timer.cancel()
         self._ready.set()
 
-    def _publish(self, item: PlayItem) -> None:
-        self._pending.release()
-        self.pubs[item.topic].publish(item.message)
-        self.published += 1
+    def _pump(self) -> None:
+        """Publish every queued item that is due; arm a one-shot timer for the next one.
+
+        Timing is kept on the loop thread (its poll wakes at the timer's due time), so a message
+        goes out without waiting for a second thread to be scheduled."""
+        if self._timer is not None:
+            self._timer.cancel()
+            self._timer = None
+        p = self.params
+        while self._queue and not self.stopping:
+            item = self._queue[0]
+            if item is None:
+                self._queue.popleft()
+                self._finished()
+                return
+            now = time.monotonic()
+            if not p.fast:
+                if self._t_wall0 is None:
+                    # every message, the first too, goes out from the same timer path, so its
+                    # wake-up latency is common to all and cancels out of the intervals
+                    self._t_wall0 = now + START_DELAY_S - item.offset / p.rate
+                due = self._t_wall0 + item.offset / p.rate
+                if due > now:
+                    self._timer = self.timer(due - now, self._pump)
+                    return
+            self._queue.popleft()
+            self._slots.release()
+            self.pubs[item.topic].publish(item.message)
+            self.published += 1
+            if self._bar is not None and (self.published % 30 == 0):
+                self._bar.n = min(max(item.offset - item.repeat * self._span, 0.0), self._bar.total)
+                self._bar.refresh()
         self.diagnostics_extra["replayed"] = self.published
 
     def _on_ack(self, m: msg.Message) -> None:
@@ -148,10 +191,53 @@ class ReplayNode(Node):
             self._last_ack = time.monotonic()
             self._credit.notify_all()
 
+    def _on_diagnostics(self, m: msg.Diagnostics) -> None:
+        self._diagnostics[m.node] = m.stats
+
+    def _undelivered(self) -> list[str]:
+        """Fast mode: subscribers whose /diagnostics do not yet count everything we published.
+
+        Needed because what is still queued in ZeroMQ when a node exits is discarded."""
+        behind = []
+        for r in self._directory.records():
+            if r.name == self.name:
+                continue
+            for topic in r.subscribes:
+                if topic == "*":
+                    want = sum(p.seq for p in self.pubs.values())
+                elif topic in self.pubs:
+                    want = self.pubs[topic].seq
+                else:
+                    continue
+                got = self._diagnostics.get(r.name, {}).get("subscribed", {}).get(topic, {}).get("count", 0)
+                if got < want:
+                    behind.append(f"{r.name} ({topic}: {got} of {want})")
+        return behind
+
     def _finished(self) -> None:
+        if self.params.fast and self.params.drain_timeout > 0:
+            self._drain_started = time.monotonic()
+            self._drain_timer = self.timer(0.05, self._check_drained)
+            return
+        self._end()
+
+    def _check_drained(self) -> None:
+        behind = self._undelivered()
+        waited = time.monotonic() - self._drain_started
+        if behind and waited < self.params.drain_timeout:
+            return
+        if behind:
+            self.log.warning("after %.1f s, not everything was delivered: %s", waited, ", ".join(behind))
+        self._drain_timer.cancel()
+        self._end()
+
+    def _end(self) -> None:
         self.log.info("end of bag: %d messages published", self.published)
         if self.params.exit_at_end:
             self.shutdown(0)
+
+    def _raise(self, err: Exception) -> None:
+        raise err
 
     # ----------------------------------------------------------------- reader thread
     def _wait_for_credit(self, stamp: float) -> bool:
@@ -170,63 +256,47 @@ class ReplayNode(Node):
             self._in_flight.append(stamp)
         return not self.stopping
 
-    def _play(self) -> None:
+    def _hand_over(self, item: PlayItem | None) -> bool:
+        while not self._slots.acquire(timeout=0.1):
+            if self.stopping:
+                return False
+        self._queue.append(item)
+        self.call_soon_threadsafe(self._pump)
+        return True
+
+    def _read(self) -> None:
         p = self.params
         while not self._ready.wait(0.05):
             if self.stopping:
                 return
-        bar = None
+        shift = None
         try:
-            first, last, n = played_span(self.info, p.topics, p.start)
-            if p.progress and sys.stderr.isatty():
-                from tqdm import tqdm
-                bar = tqdm(total=round(last - first, 1), unit="s", desc=self.path.name, leave=False,
-                           bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s [{elapsed}<{remaining}]")
-            t_wall0 = time.monotonic()
-            shown = 0.0
             for item in play_items(self.path, topics=p.topics or None, start=p.start, loop=p.loop,
                                    allow_truncated=p.allow_truncated, info=self.info):
                 if self.stopping:
                     return
                 if p.restamp:
-                    if not self._stamp_shift and item.message.stamp == item.message.stamp:
-                        self._stamp_shift = time.time() - item.message.stamp
-                    item.message.stamp += self._stamp_shift
-                if p.fast:
-                    if p.pace_on and not item.latched and not self._wait_for_credit(item.message.stamp):
-                        return
-                else:
-                    delay = t_wall0 + item.offset / p.rate - time.monotonic()
-                    if delay > 0:
-                        self._stop.wait(delay)
-                        if self.stopping:
-                            return
-                while not self._pending.acquire(timeout=0.1):
-                    if self.stopping:
-                        return
-                self.call_soon_threadsafe(self._publish, item)
-                if bar is not None:
-                    pos = item.offset - item.repeat * (last - first)
-                    if pos - shown >= 0.1 or pos < shown:
-                        bar.n = min(max(pos, 0.0), bar.total)
-                        bar.refresh()
-                        shown = pos
-            # everything handed over: wait until the loop has published it
-            for _ in range(256):
-                while not self._pending.acquire(timeout=0.1):
-                    if self.stopping:
-                        return
-            self.call_soon_threadsafe(self._finished)
+                    if shift is None and item.message.stamp == item.message.stamp:
+                        shift = time.time() - item.message.stamp
+                    item.message.stamp += shift or 0.0
+                if p.fast and p.pace_on and not item.latched and not self._wait_for_credit(item.message.stamp):
+                    return
+                if not self._hand_over(item):
+                    return
+            if p.fast and p.pace_on:   # the last frames must be acknowledged too
+                with self._credit:
+                    while self._in_flight and not self.stopping:
+                        if time.monotonic() - self._last_ack > p.ack_timeout:
+                            self.ack_timeouts += len(self._in_flight)
+                            self._in_flight.clear()
+                            break
+                        self._credit.wait(0.05)
+            self._hand_over(None)
         except Exception as e:  # a damaged bag discovered mid-play: report it on the loop
-            from nodes.runtime.errors import UserError
             err = e if isinstance(e, UserError) else UserError(f"{self.path}: {type(e).__name__}: {e}")
             self.call_soon_threadsafe(self._raise, err)
-        finally:
-            if bar is not None:
-                bar.close()
-
-    def _raise(self, err: Exception) -> None:
-        raise err
 
     def teardown(self) -> None:
         self._stop.set()
+        if self._bar is not None:
+            self._bar.close()

@@ -58,6 +58,8 @@ class MeshTalker(Node):
         """A '*' subscriber is not counted per topic: give it time to connect once it is listed."""
         if not self.params.wait_recorder:
             return True
+        if sum(getattr(self, "_wildcards", {}).values()):
+            return True
         if self._seen is None:
             if any(r.name == self.params.wait_recorder for r in self._directory.records()):
                 self._seen = time.monotonic()
