@@ -22,6 +22,7 @@ from types import SimpleNamespace
 from typing import Any, Callable
 
 import zmq
+from zmq.utils.monitor import recv_monitor_message
 
 import messages
 from messages import Message
@@ -35,10 +36,10 @@ DIAGNOSTICS_TOPIC = "/diagnostics"
 
 
 class _Timer:
-    __slots__ = ("period", "callback", "due", "cancelled")
+    __slots__ = ("period", "callback", "due", "cancelled", "oneshot")
 
-    def __init__(self, period: float, callback: Callable[[], Any]) -> None:
-        self.period, self.callback, self.cancelled = period, callback, False
+    def __init__(self, period: float, callback: Callable[[], Any], oneshot: bool = False) -> None:
+        self.period, self.callback, self.cancelled, self.oneshot = period, callback, False, oneshot
         self.due = time.monotonic() + period
 
     def __lt__(self, other: "_Timer") -> bool:
@@ -99,6 +100,7 @@ class Node:
         self._poller.register(self._wake_fd, zmq.POLLIN)
         self._sub_by_socket: dict[zmq.Socket, Subscription] = {}
         self._wildcards = {"reliable": 0, "latest": 0}
+        self._monitors: dict[zmq.Socket, Subscription] = {}
         self._reject_log_time: dict[str, float] = {}
         self._record_dirty = True
         self._diag = None
@@ -136,13 +138,19 @@ class Node:
         self._subs.append(sub)
         self._sub_by_socket[sub.sock] = sub
         self._poller.register(sub.sock, zmq.POLLIN)
+        # ZeroMQ drops a connection that brought an oversized or undecodable frame stream and
+        # does not retry it: watch for that and reconnect, so one bad message costs one message
+        sub.monitor = sub.sock.get_monitor_socket(zmq.EVENT_DISCONNECTED)
+        self._monitors[sub.monitor] = sub
+        self._poller.register(sub.monitor, zmq.POLLIN)
         self._record_dirty = True
         return sub
 
-    def timer(self, period: float, callback: Callable[[], Any]) -> _Timer:
+    def timer(self, period: float, callback: Callable[[], Any], oneshot: bool = False) -> _Timer:
+        """Call ``callback()`` every ``period`` seconds (once, after ``period``, if ``oneshot``)."""
         if not period > 0:
             raise ValueError("timer period must be > 0")
-        t = _Timer(period, callback)
+        t = _Timer(period, callback, oneshot)
         heapq.heappush(self._timers, t)
         return t
 
@@ -209,6 +217,8 @@ class Node:
                     self._deliver(sub)
                 elif sock == self._wake_fd:
                     self._drain_calls()
+                elif sock in self._monitors:
+                    self._on_disconnect(self._monitors[sock])
                 else:
                     self._on_subscription_event(sock)
                 if self._stop.is_set():
@@ -222,6 +232,8 @@ class Node:
             if t.cancelled:
                 continue
             self._guard(t.callback)
+            if t.oneshot:
+                continue
             # keep the phase: a timer that fell behind skips ahead instead of firing in bursts
             t.due += t.period
             if t.due < now:
@@ -252,6 +264,23 @@ class Node:
                     self._log_reject(sub)
                 continue
             self._guard(sub.callback, decoded[1])
+
+    def _on_disconnect(self, sub: Subscription) -> None:
+        while sub.monitor.getsockopt(zmq.EVENTS) & zmq.POLLIN:
+            event = recv_monitor_message(sub.monitor)
+            endpoint = event.get("endpoint", b"")
+            endpoint = endpoint.decode() if isinstance(endpoint, bytes) else str(endpoint)
+            if endpoint in sub.endpoints:
+                sub.stats.disconnects += 1
+
+                def reconnect(ep: str = endpoint) -> None:
+                    if ep in sub.endpoints:  # still published (a dead node leaves discovery)
+                        try:
+                            sub.sock.disconnect(ep)
+                        except zmq.ZMQError:
+                            pass
+                        sub.sock.connect(ep)
+                self.timer(0.5, reconnect, oneshot=True)
 
     def _log_reject(self, sub: Subscription) -> None:
         now = time.monotonic()
@@ -334,6 +363,8 @@ class Node:
     def _close(self) -> None:
         self._dir.remove(self.name, os.getpid(), self._instance)
         for s in self._subs:
+            s.sock.disable_monitor()
+            s.monitor.close(0)
             s.sock.close(0)
         for s in self._pub_sockets:
             s.close(0)

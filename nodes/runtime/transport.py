@@ -128,6 +128,7 @@ class Stats:
         self.missed = 0     # never arrived: gaps in the sequence numbers
         self.skipped = 0    # arrived but superseded by a newer one ("latest" subscriptions)
         self.rejected = 0   # malformed
+        self.disconnects = 0  # connections ZeroMQ dropped (e.g. an oversized message)
         self.times: deque[float] = deque(maxlen=300)
         self.latency: deque[float] = deque(maxlen=300)  # receipt - source stamp, seconds
         self.hop: deque[float] = deque(maxlen=300)      # receipt - publish time, seconds
@@ -144,6 +145,8 @@ class Stats:
             out.update(missed=self.missed, rejected=self.rejected)
         if self.skipped:
             out["skipped"] = self.skipped
+        if self.disconnects:
+            out["disconnects"] = self.disconnects
         for key, values in (("latency_ms", self.latency), ("hop_ms", self.hop)):
             if values:
                 a = np.fromiter(values, float) * 1e3
@@ -232,6 +235,7 @@ class Subscription:
         self.last_seq: dict[int, int] = {}
         self.endpoints: set[str] = set()
         self.last_reject = ""
+        self.monitor: zmq.Socket | None = None
         self.sock = ctx.socket(zmq.SUB)
         self.sock.setsockopt(zmq.LINGER, 0)
         # "latest": a roomy receive queue lets ZeroMQ's I/O thread pull everything off the wire

@@ -132,3 +132,16 @@ def test_peers_connect_a_subscriber_to_another_graph(tmp_path, monkeypatch):
         monkeypatch.setenv("DEPTHPUPPET_PEERS", rec.endpoints["reliable"])
         with TopicProbe("/skeleton", msg.Skeleton) as probe:  # in this test's own graph directory
             probe.wait_for(5, timeout=20)
+
+
+def test_oversized_messages_are_refused_and_the_subscriber_carries_on(monkeypatch):
+    monkeypatch.setenv("DEPTHPUPPET_MAX_MESSAGE_BYTES", "100000")
+    big = msg.MeshVertices(vertices=np.zeros((13380, 3), np.float32))   # 160 kB array frame
+    small = msg.MeshVertices(vertices=np.zeros((100, 3), np.float32))
+    with TopicPublisher("/mesh", msg.MeshVertices) as pub, TopicProbe("/mesh", msg.MeshVertices) as probe:
+        pub.wait_for_subscribers(1)
+        pub.publish(big)
+        # ZeroMQ drops the connection that carried the oversized message and reconnects
+        wait_until(lambda: (pub.publish(small), len(probe.received) >= 3)[1], 20, interval=0.2,
+                   message="small messages arrive after the big one")
+        assert all(m.vertices.shape == (100, 3) for m in probe.received)
