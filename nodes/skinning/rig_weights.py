@@ -107,6 +107,15 @@ def _artist_dense(rig, n_vertices: int) -> np.ndarray:
         joint_of = {**{n: rig.index(n) for n in names if n in rig.joint_names}, **joint_of}
     else:
         raise UserError(f"{rig.path}: field 'artist_weights.format': expected mhw or gltf")
+
+    def mapped(bone, seen=()):
+        return bone in joint_of or (bone in parents and bone not in seen and parents[bone] is not None
+                                    and mapped(parents[bone], (*seen, bone)))
+
+    unmapped = [b for b in names if not mapped(b)]
+    if unmapped:
+        log.warning("%s: %d artist bones not in 'artist_bones' (nor below one) go to the root joint: %s",
+                    rig.path, len(unmapped), ", ".join(unmapped[:8]) + (" …" if len(unmapped) > 8 else ""))
     return coarsen_weights(W, names, parents, joint_of, rig.n_joints, default_joint=rig.root)
 
 
