@@ -2,17 +2,20 @@
 
     .venv/bin/python tests/benchmarks/bench_latency.py [--duration 20] [--repeats 2]
 
-Runs ``launch/demo.yaml`` for real (replay of the CMU demo take at 30 Hz, looping, with stamps
-shifted to "now" → retarget → filter → skin with the MakeHuman body, 13,380 vertices → viewer
-rendering headless at 640×480 in its render process), then reads the viewer's
-``receipts.csv`` (one line per /mesh received: source stamp, receipt time). Scenarios:
+Runs the graph of ``launch/demo.yaml`` for real — a source of the CMU demo take at 30 Hz → retarget
+→ filter → skin with the MakeHuman body (13,380 vertices) → viewer rendering headless at 640×480
+in its render process — then reads the viewer's ``receipts.csv`` (one line per /mesh received:
+source stamp, receipt time). The source is a live-like node (:class:`LiveTakeSource`: stamps
+each frame as it publishes it, as a sensor driver does) in place of the demo's replay; the last
+scenario keeps the replay (stamps shifted to "now" by ``restamp``). Scenarios:
 
 * ``lag 0`` — the filter without delay: the latency of the machinery (target: median ≤ 10 ms,
   p99 ≤ 25 ms on 2 cores);
 * ``lag 0 + record + hz`` — the same with ``depthpuppet bag record -a`` and ``depthpuppet topic hz
   /mesh`` attached: the demo must keep its rate (30 Hz at the viewer, no gaps in the bag);
 * ``lag 4`` — the demo's default filter, whose output for frame t waits for frame t+4: 133 ms of
-  designed delay on top.
+  designed delay on top;
+* ``lag 0, replay source`` — the demo as launched (replay node as the source).
 
 The first 2 s of each run are discarded (start-up). Prints a table; the spread is the range of the
 per-run values over the repeats.
@@ -34,12 +37,47 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO))
+
+import messages as msg  # noqa: E402
+from nodes.runtime import Node, Parameter  # noqa: E402
 WARMUP_S = 2.0
 #: topics in pipeline order: their subscribers' receipt latency (median of the last 300) per stage
 STAGES = ("/skeleton", "/pose/raw", "/pose", "/mesh")
 
 
-def run_demo(duration: float, lag: int, attach: bool, workdir: Path) -> dict:
+class LiveTakeSource(Node):
+    """Stands in for a live sensor node: publishes the demo take's skeletons at 30 Hz, each stamped
+    at the moment it is published (as a camera driver stamps a frame when it is captured), looping."""
+
+    parameters = [Parameter("bag", str, "launch/demo_take.mcap"), Parameter("rate", float, 30.0, range=(1.0, 1000.0))]
+
+    def setup(self) -> None:
+        from nodes.bag.player import play_items
+        self.frames = [it.message for it in play_items(REPO / self.params.bag, topics=["/skeleton"])]
+        self.pub = self.publisher("/skeleton", msg.Skeleton)
+        self.timer(1.0 / self.params.rate, self.tick)
+
+    def tick(self) -> None:
+        m = self.frames[self.pub.seq % len(self.frames)]
+        self.pub.publish(msg.Skeleton(joint_set=m.joint_set, user_id=m.user_id, positions=m.positions,
+                                      confidence=m.confidence, stamp=time.time()))
+
+
+def launch_file(workdir: Path, source: str) -> Path:
+    """The demo graph (launch/demo.yaml), with its replay swapped for the live-like source."""
+    import yaml
+
+    desc = yaml.safe_load((REPO / "launch" / "demo.yaml").read_text())
+    if source == "live":
+        desc["nodes"][0] = {"name": "source", "node": "tests.benchmarks.bench_latency:LiveTakeSource",
+                            "params": {"bag": "launch/demo_take.mcap"}}
+    path = workdir / "graph.yaml"
+    path.write_text(yaml.safe_dump(desc))
+    return path
+
+
+def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str = "live") -> dict:
     env = dict(os.environ, DEPTHPUPPET_GRAPH_DIR=str(workdir / "graph"), PYTHONUNBUFFERED="1")
     (workdir / "graph").mkdir(parents=True, exist_ok=True)
     out = workdir / "frames"
@@ -50,13 +88,12 @@ def run_demo(duration: float, lag: int, attach: bool, workdir: Path) -> dict:
                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
                     subprocess.Popen(cli + ["topic", "hz", "/mesh"], env=env, cwd=REPO, text=True,
                                      stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)]
-    launch = subprocess.Popen(cli + ["launch", "launch/demo.yaml", f"out:={out}", "loop:=true", f"lag:={lag}",
-                                     "headless:=true"], env=env, cwd=REPO, stdout=subprocess.PIPE,
+    launch = subprocess.Popen(cli + ["launch", str(launch_file(workdir, source)), f"out:={out}", "loop:=true",
+                                     f"lag:={lag}", "headless:=true"], env=env, cwd=REPO, stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True)
     receipts = out / "receipts.csv"
     os.environ["DEPTHPUPPET_GRAPH_DIR"] = str(workdir / "graph")
     from nodes.runtime.testing import TopicProbe
-    import messages as msg
     probe = TopicProbe("/diagnostics", msg.Diagnostics)
     probe.__enter__()
     started = time.monotonic()
@@ -78,7 +115,7 @@ def run_demo(duration: float, lag: int, attach: bool, workdir: Path) -> dict:
     for d in probe.received:  # the last report of each node: latency of what it receives
         for topic, st in d.stats.get("subscribed", {}).items():
             if topic in STAGES and "latency_ms" in st:
-                stages[topic] = st["latency_ms"]["median"]
+                stages[topic] = (st["latency_ms"]["median"], st["hop_ms"]["median"])
     probe.__exit__(None, None, None)
     data = np.loadtxt(receipts, delimiter=",", skiprows=1, ndmin=2)
     data = data[data[:, 2] >= data[0, 2] + WARMUP_S]
@@ -104,23 +141,23 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=20.0, help="seconds measured per run")
     ap.add_argument("--repeats", type=int, default=2)
     args = ap.parse_args()
-    sys.path.insert(0, str(REPO))
     import open3d
 
     print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores (shared), "
           f"load average {os.getloadavg()[0]:.1f}; Python {platform.python_version()}, open3d {open3d.__version__}")
     print(f"demo graph, 30 Hz, MakeHuman body (13,380 vertices), viewer 640x480 headless; "
           f"{args.repeats} run(s) x {args.duration:.0f} s per scenario\n")
-    scenarios = [("lag 0", 0, False), ("lag 0 + record + hz", 0, True), ("lag 4 (default)", 4, False)]
+    scenarios = [("lag 0", 0, False, "live"), ("lag 0 + record + hz", 0, True, "live"),
+                 ("lag 4 (default)", 4, False, "live"), ("lag 0, replay source", 0, False, "replay")]
     header = (f"{'scenario':<22} {'msgs':>6} {'median ms':>18} {'p99 ms':>18} {'max ms':>8} "
               f"{'/mesh Hz at viewer':>20} {'rendered fps':>13}  attached")
     print(header)
     print("-" * len(header))
-    for name, lag, attach in scenarios:
+    for name, lag, attach, source in scenarios:
         runs = []
         for _ in range(args.repeats):
             with tempfile.TemporaryDirectory(prefix="bench_latency_") as tmp:
-                runs.append(run_demo(args.duration, lag, attach, Path(tmp)))
+                runs.append(run_demo(args.duration, lag, attach, Path(tmp), source))
         med = [r["median"] for r in runs]
         p99 = [r["p99"] for r in runs]
         rate = [r["rate"] for r in runs]
@@ -133,8 +170,10 @@ def main() -> int:
         print(f"{name:<22} {sum(r['n'] for r in runs):>6} {all_med:>7.2f} ({min(med):.2f}-{max(med):.2f})"
               f" {np.median(p99):>7.2f} ({min(p99):.1f}-{max(p99):.1f}) {max(r['max'] for r in runs):>8.1f}"
               f" {np.median(rate):>10.2f} ({min(rate):.1f}-{max(rate):.1f}) {np.median(fps):>13.1f}  {extra}")
-        stage_text = ", ".join(f"{t} {np.median([r['stages'].get(t, np.nan) for r in runs]):.2f}" for t in STAGES)
-        print(f"{'':<22} median latency at each stage's receipt (ms): {stage_text}")
+        stage_text = ", ".join(
+            f"{t} {np.median([r['stages'].get(t, (np.nan, np.nan))[0] for r in runs]):.2f}"
+            f" (hop {np.median([r['stages'].get(t, (np.nan, np.nan))[1] for r in runs]):.2f})" for t in STAGES)
+        print(f"{'':<22} median latency at each stage's receipt, and of its last hop (ms): {stage_text}")
     print("\ntarget (lag 0): median <= 10 ms, p99 <= 25 ms; the demo keeps 30 Hz with record + hz attached")
     return 0
 
