@@ -13,7 +13,8 @@ plain 3-vector channel. Each frame:
 4. rejected / missing channels are replaced by the prediction and flagged; a channel rejected more
    than ``max_rejected`` frames in a row was right after all: it is re-acquired, with its
    measurements of those frames put back into the history;
-5. the cleaned frame enters the fixed-lag smoother, which emits the frame ``lag`` back.
+5. the cleaned frame enters the fixed-lag smoother, which emits the frame ``lag`` back, with the
+   same speed-adaptive Δ as the skeleton filter (a larger Δ for channels at rest, lag ≥ 2).
 """
 
 from __future__ import annotations
@@ -45,6 +46,12 @@ class PoseFilterConfig:
     warmup_scale: float = 5.0
     norm_tolerance: float = 1e-3       # |‖q‖ − 1| above this is flagged as invalid input
     reanchor_angle: float = 0.8        # rad from the anchor before the chart is moved
+    rest_delta: float | None = 40.0    # Δ for channels at rest (None: Δ everywhere) …
+    rest_speed_rad: float = 0.3        # … rotations slower than this (rad/s) …
+    motion_speed_rad: float = 1.0      # … plain Δ above this, blended in between
+    rest_speed_m: float = 0.2          # the same for root translation (m/s)
+    motion_speed_m: float = 0.5
+    rate_hz: float = 30.0
     smooth: bool = True
     reject_outliers: bool = True   # False: smoothing only
 
@@ -65,7 +72,11 @@ class PoseFilter:
         self.emit_lag = c.lag if c.smooth else 0
         # channels 0..J−1: chart vectors of the rotations; channel J: root translation
         self.smoother = FixedLagSmoother((n_joints + 1, 3), c.window, self.emit_lag,
-                                         c.delta if c.smooth else 0.0, c.predict_delta)
+                                         c.delta if c.smooth else 0.0, c.predict_delta,
+                                         c.rest_delta if c.smooth and c.rest_delta and self.emit_lag >= 2 else None)
+        self._rest_speed = np.r_[np.full(n_joints, c.rest_speed_rad), c.rest_speed_m]
+        self._blend_gain = 1.0 / np.maximum(np.r_[np.full(n_joints, c.motion_speed_rad), c.motion_speed_m]
+                                            - self._rest_speed, 1e-9)
         self._measured = np.zeros((c.window, n_joints + 1, 3))  # inputs in the chart, same slots
         self.chart: qc.LocalChart | None = None
         self.gate = RobustGate(n_joints + 1, k=c.gate_k, floor=c.gate_floor_rad)
@@ -212,6 +223,13 @@ class PoseFilter:
         lag_slot = (slot - self.emit_lag) % s.window
         if not self._real[lag_slot]:
             return None
+        rest = s.smoothed_rest()
+        if rest is not None:
+            # speed-adaptive Δ, as in the skeleton filter (rad/s for rotations, m/s for the root)
+            at_rest, velocity = rest
+            speed = np.sqrt(np.einsum("ij,ij->i", velocity, velocity)) * self.cfg.rate_hz
+            a = np.minimum(np.maximum((speed - self._rest_speed) * self._blend_gain, 0.0), 1.0)[:, None]
+            out = at_rest + a * (out - at_rest)
         rot = self.chart.from_chart(out[:self.n])
         return FilteredPose(rot, out[self.n].copy(), self._flags[lag_slot].copy(),
                             int(self._frame_flags[lag_slot]), self._tags[lag_slot])

@@ -40,12 +40,12 @@ def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def log(q: np.ndarray) -> np.ndarray:
     """Rotation vectors (…, 3) of unit quaternions (…, 4); q and −q give the same vector."""
     q = np.asarray(q, dtype=float)
-    w = q[..., 0]
-    v = q[..., 1:] * np.where(w < 0, -1.0, 1.0)[..., None]
+    v = q[..., 1:]
     s = np.sqrt(np.einsum("...i,...i->...", v, v))
-    angle = 2.0 * np.arctan2(s, np.abs(w))
-    # angle / s → 2 as s → 0 (series 2 + s²/3 keeps it exact to double precision)
-    scale = np.where(s > 1e-8, angle / np.maximum(s, 1e-300), 2.0 + s * s / 3.0)
+    angle = 2.0 * np.arctan2(s, q[..., 0])            # in [0, 2π]
+    angle[angle > np.pi] -= 2.0 * np.pi               # the other hemisphere: −q, same rotation
+    # angle / s → ±2 as s → 0 (sign of w); s < 1e-8 is an angle below 2e-8 rad
+    scale = np.divide(angle, s, out=np.where(q[..., 0] < 0, -2.0, 2.0), where=s > 1e-8)
     return v * scale[..., None]
 
 
@@ -53,9 +53,11 @@ def exp(v: np.ndarray) -> np.ndarray:
     """Unit quaternions (…, 4) of rotation vectors (…, 3)."""
     v = np.asarray(v, dtype=float)
     angle = np.sqrt(np.einsum("...i,...i->...", v, v))
-    half = 0.5 * angle
-    scale = np.where(angle > 1e-8, np.sin(half) / np.maximum(angle, 1e-300), 0.5 - angle * angle / 48.0)
-    return np.concatenate([np.cos(half)[..., None], v * scale[..., None]], axis=-1)
+    out = np.empty(v.shape[:-1] + (4,))
+    out[..., 0] = np.cos(0.5 * angle)
+    scale = np.divide(np.sin(0.5 * angle), angle, out=np.full_like(angle, 0.5), where=angle > 1e-8)
+    np.multiply(v, scale[..., None], out=out[..., 1:])
+    return out
 
 
 def sign_continuous(q: np.ndarray) -> np.ndarray:

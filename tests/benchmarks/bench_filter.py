@@ -129,6 +129,39 @@ def retarget_all(rig, x, conf):
     return np.array(rots, dtype=float), np.array(roots, dtype=float)
 
 
+def run_pose_filter(rots, roots, lag):
+    pf = PoseFilter(rots.shape[1], PoseFilterConfig(lag=lag))
+    outs = [o for o in (pf.step(rots[t], roots[t], tag=t) for t in range(len(rots))) if o is not None] + pf.flush()
+    fr, ft = rots.copy(), roots.copy()
+    for o in outs:
+        fr[o.tag], ft[o.tag] = o.rotations, o.root_translation
+    return fr, ft
+
+
+def character_pipelines(rig, methods):
+    """Every way to get the character's pose from sensor positions: (x, conf, stamps) → (rots, roots)."""
+    def after(run):
+        def pipeline(x, c, s):
+            y, cy, _, _ = run(x, c, s)
+            return retarget_all(rig, y, cy)
+        return pipeline
+
+    def pose_only(lag):
+        return lambda x, c, s: run_pose_filter(*retarget_all(rig, x, c), lag)
+
+    def two_stage(lag):
+        def pipeline(x, c, s):
+            y, cy, _, _ = run_ours(x, c, s, 0, smooth=False)
+            return run_pose_filter(*retarget_all(rig, y, cy), lag)
+        return pipeline
+
+    out = {name: after(run) for name, run in methods.items()}
+    out["ours /pose only (raw → retarget → smooth), lag 4"] = pose_only(4)
+    for L in (2, 4):
+        out[f"ours two-stage (/skeleton outliers → retarget → /pose smooth), lag {L}"] = two_stage(L)
+    return out
+
+
 def fk(rig, rots, roots):
     return global_rotations_positions(rig.parents, rig.rest_positions, rots, roots)[1]
 
@@ -238,6 +271,9 @@ def main() -> int:
         **{f"ours lag {L}": (lambda L: lambda x, c, s: run_ours(x, c, s, L))(L) for L in LAGS},
     }
     seeds = list(range(200, 200 + args.seeds))
+    pipelines = character_pipelines(rig, methods)
+    structural = {name: (None if name.startswith("paper") else int(name.rsplit(" ", 1)[-1]) if "lag" in name else 0)
+                  for name in pipelines}
     det = {name: Counter() for name in ("ours lag 4", "paper offline (whole take)")}
     missed_at_start = 0
     pos_err = defaultdict(list)
@@ -245,12 +281,11 @@ def main() -> int:
     fk_err = defaultdict(list)
     fk_local_err = defaultdict(list)
     lag_eff = defaultdict(list)
-    truth_pose = {}
     for name, truth in clips.items():
         truth_rots, truth_roots = retarget_all(rig, truth, np.ones(truth.shape[:2]))
         truth_fk = fk(rig, truth_rots, truth_roots)
+        truth_local = truth_fk - truth_fk[:, :1]
         driven = angle(truth_rots, np.tile([1.0, 0, 0, 0], truth_rots.shape[:-1] + (1,))).max(axis=0) > 1.0
-        truth_pose[name] = (truth_rots, truth_fk, driven)
         stamps = np.arange(len(truth)) / RATE
         for seed in seeds:
             take = simulate(truth, RATE, seed)
@@ -258,35 +293,23 @@ def main() -> int:
             for mname, run in methods.items():
                 y, c, flagged, lag = run(x, conf, stamps)
                 pos_err[mname].append(position_error(y, truth).ravel())
-                if lag is not None and len(truth) > 60:
-                    lag_eff[mname].append(lag + effective_lag(y, truth))
                 if mname in det and flagged is not None:
                     d = det[mname]
                     for t, k in enumerate(take.kinds):
                         d[(k, flagged[t])] += 1
                     if mname == "ours lag 4":
                         missed_at_start += int((take.wrong[:3] & ~flagged[:3]).sum())
-                if seed < seeds[0] + args.retarget_seeds:
-                    rots, roots = retarget_all(rig, y, c)
-                    rot_err[mname].append(angle(rots, truth_rots)[:, driven].ravel())
-                    pos = fk(rig, rots, roots)
-                    fk_err[mname].append(position_error(pos, truth_fk).ravel())
-                    fk_local_err[mname].append(position_error(pos - pos[:, :1], truth_fk - truth_fk[:, :1]).ravel())
-            if seed < seeds[0] + args.retarget_seeds:
-                # ours on /pose: raw positions → retarget → pose filter (rotations, root) → FK
-                rots, roots = retarget_all(rig, x, conf)
-                for L in (0, 4):
-                    pf = PoseFilter(rig.n_joints, PoseFilterConfig(lag=L))
-                    outs = [o for o in (pf.step(rots[t], roots[t], tag=t) for t in range(len(rots)))
-                            if o is not None] + pf.flush()
-                    fr, ft = rots.copy(), roots.copy()
-                    for o in outs:
-                        fr[o.tag], ft[o.tag] = o.rotations, o.root_translation
-                    key = f"ours on /pose only, lag {L}"
-                    rot_err[key].append(angle(fr, truth_rots)[:, driven].ravel())
-                    pos = fk(rig, fr, ft)
-                    fk_err[key].append(position_error(pos, truth_fk).ravel())
-                    fk_local_err[key].append(position_error(pos - pos[:, :1], truth_fk - truth_fk[:, :1]).ravel())
+            if seed >= seeds[0] + args.retarget_seeds:
+                continue
+            for pname, pipeline in pipelines.items():
+                rots, roots = pipeline(x, conf, stamps)
+                rot_err[pname].append(angle(rots, truth_rots)[:, driven].ravel())
+                pos = fk(rig, rots, roots)
+                local = pos - pos[:, :1]
+                fk_err[pname].append(position_error(pos, truth_fk).ravel())
+                fk_local_err[pname].append(position_error(local, truth_local).ravel())
+                if structural[pname] is not None and len(truth) > 60:
+                    lag_eff[pname].append(structural[pname] + effective_lag(local, truth_local))
 
     # ------------------------------------------------------------------ table 1: outliers
     print(f"## Outlier detection — {len(clips)} mocap clips × {len(seeds)} seeds (sensor model, 2 % wrong frames)\n")
@@ -310,9 +333,9 @@ def main() -> int:
           f"sensor-joint positions on {len(seeds)}\n")
     print("| method | rotation error mean / p95 (°) | FK joint error, root-relative, mean / p95 (mm) | "
           "FK joint error with root translation (mm) | sensor joint error mean / p95 (mm) | "
-          "lag: structural + effective (frames) | ms at 30 Hz |")
+          "lag: structural + effective, on the character (frames) | ms at 30 Hz |")
     print("|---|---:|---:|---:|---:|---:|---:|")
-    for mname in list(methods) + ["ours on /pose only, lag 0", "ours on /pose only, lag 4"]:
+    for mname in pipelines:
         r = np.concatenate(rot_err[mname]) if rot_err[mname] else np.array([])
         f = np.concatenate(fk_err[mname]) * 1e3 if fk_err[mname] else np.array([])
         fl = np.concatenate(fk_local_err[mname]) * 1e3 if fk_local_err[mname] else np.array([])
@@ -322,31 +345,45 @@ def main() -> int:
         ms_text = "—" if mname.startswith("paper") else f"{lag * 1000 / RATE:.0f}"
         p_text = f"{p.mean():.1f} / {pct(p, 95):.1f}" if len(p) else "—"
         print(f"| {mname} | {r.mean():.2f} / {pct(r, 95):.2f} | {fl.mean():.1f} / {pct(fl, 95):.1f} "
-              f"| {f.mean():.0f} / {pct(f, 95):.0f} | {p_text} "
-              f"| {lag_text if len(p) else '—'} | {ms_text if len(p) else '—'} |")
+              f"| {f.mean():.0f} / {pct(f, 95):.0f} | {p_text} | {lag_text} | {ms_text} |")
 
     # ------------------------------------------------------------------ table 3: real CAD-60
     print("\n## Real Kinect data (CAD-60, no truth)\n")
-    print("| take | method | jitter: mean ‖2nd difference‖ (mm) | p95 (mm) | frames flagged | lag vs raw (frames) |")
+    print("Jitter = mean ‖second difference‖ per joint and frame: of the 15 sensor joints as filtered, and of "
+          "the character's 19 joints after retarget + FK (root-relative). Lag against raw, on the character.\n")
+    print("| take | method | sensor-joint jitter mean / p95 (mm) | character jitter mean / p95 (mm) | "
+          "frames flagged | lag vs raw (frames) |")
     print("|---|---|---:|---:|---:|---:|")
     for tid, label in ((CAD60_STILL, "still"), (CAD60_ACTIVE, "brushing teeth")):
         take = read_cad60(DATA / "kinect" / "CAD60" / f"{tid}.txt")
         x, conf = take.positions.astype(float), take.confidence.astype(float)
         stamps = take.stamps - take.stamps[0]
-        for mname, run in methods.items():
-            if mname.startswith("paper"):
-                y, _, flagged, lag = run_paper_offline(x, conf, stamps, sigma, delta=paper_delta)
-            else:
-                y, _, flagged, lag = run(x, conf, stamps)
-            j = second_difference(y).ravel() * 1e3
-            fl = f"{flagged.mean() * 100:.1f} %" if flagged is not None else "—"
-            lag_text = "offline" if lag is None else f"{lag + effective_lag(y, x):.2f}"
-            print(f"| {tid} {label} | {mname} | {j.mean():.2f} | {pct(j, 95):.2f} | {fl} | {lag_text} |")
+        raw_rots, raw_roots = retarget_all(rig, x, conf)
+        raw_pos = fk(rig, raw_rots, raw_roots)
+        raw_local = raw_pos - raw_pos[:, :1]
+        for pname, pipeline in pipelines.items():
+            sensor_text, fl = "—", "—"
+            if pname in methods:
+                y, _, flagged, _ = methods[pname](x, conf, stamps)
+                j = second_difference(y).ravel() * 1e3
+                sensor_text = f"{j.mean():.2f} / {pct(j, 95):.2f}"
+                fl = f"{flagged.mean() * 100:.1f} %" if flagged is not None else "—"
+            elif "two-stage" in pname:
+                flagged = run_ours(x, conf, stamps, 0, smooth=False)[2]
+                fl = f"{flagged.mean() * 100:.1f} %"
+            rots, roots = pipeline(x, conf, stamps)
+            pos = fk(rig, rots, roots)
+            local = pos - pos[:, :1]
+            jc = second_difference(local).ravel() * 1e3
+            lag_text = ("offline" if structural[pname] is None
+                        else f"{structural[pname] + effective_lag(local, raw_local):.2f}")
+            print(f"| {tid} {label} | {pname} | {sensor_text} | {jc.mean():.2f} / {pct(jc, 95):.2f} | {fl} "
+                  f"| {lag_text} |")
 
     # ------------------------------------------------------------------ table 4: compute
     longest = max(clips, key=lambda k: len(clips[k]))
-    print(f"\n## Compute per frame (µs; median of 5 runs over {longest}, {len(clips[longest])} frames, "
-          "spread min–max)\n")
+    print(f"\n## Compute per frame (µs) over {longest} ({len(clips[longest])} frames), 7 runs: CPU time per "
+          "frame and median wall time of one frame, each as median (min – max) over the runs\n")
     take = simulate(clips[longest], RATE, 7)
     rots, roots = retarget_all(rig, take.positions.astype(float), take.confidence.astype(float))
     rows = {
@@ -357,37 +394,41 @@ def main() -> int:
         "One Euro reference package (45 scalar filters)": lambda: _time_call(
             OneEuroPositions(15, RATE).step, take.positions, np.arange(len(take.positions)) / RATE),
     }
-    print("| filter | median | min – max |")
+    print("| filter | CPU per frame | wall, median frame |")
     print("|---|---:|---:|")
     for label, fn in rows.items():
-        times = [fn() for _ in range(5)]
-        print(f"| {label} | {np.median(times):.1f} | {min(times):.1f} – {max(times):.1f} |")
+        cpu, wall = np.array([fn() for _ in range(7)]).T
+        print(f"| {label} | {np.median(cpu):.1f} ({cpu.min():.1f} – {cpu.max():.1f}) "
+              f"| {np.median(wall):.1f} ({wall.min():.1f} – {wall.max():.1f}) |")
     print(f"\n(benchmark wall time {time.time() - t_start:.0f} s)")
     return 0
+
+
+def _per_frame(step_frame, n):
+    """(CPU µs per frame, median wall µs of single frames): CPU time leaves out the time this
+    process waited for a core on the shared machine; the median single frame is robust to it too."""
+    wall = np.empty(n)
+    cpu0 = time.thread_time()
+    for t in range(n):
+        t0 = time.perf_counter()
+        step_frame(t)
+        wall[t] = time.perf_counter() - t0
+    return (time.thread_time() - cpu0) / n * 1e6, float(np.median(wall)) * 1e6
 
 
 def _time_skeleton(take):
     f = SkeletonFilter(SkeletonFilterConfig(lag=4))
     x, c = take.positions.astype(float), take.confidence.astype(float)
-    t0 = time.perf_counter()
-    for t in range(len(x)):
-        f.step(x[t], c[t], tag=t)
-    return (time.perf_counter() - t0) / len(x) * 1e6
+    return _per_frame(lambda t: f.step(x[t], c[t], tag=t), len(x))
 
 
 def _time_pose(rots, roots, n):
     f = PoseFilter(n, PoseFilterConfig(lag=4))
-    t0 = time.perf_counter()
-    for t in range(len(rots)):
-        f.step(rots[t], roots[t], tag=t)
-    return (time.perf_counter() - t0) / len(rots) * 1e6
+    return _per_frame(lambda t: f.step(rots[t], roots[t], tag=t), len(rots))
 
 
 def _time_call(step, xs, second):
-    t0 = time.perf_counter()
-    for t in range(len(xs)):
-        step(xs[t], second[t])
-    return (time.perf_counter() - t0) / len(xs) * 1e6
+    return _per_frame(lambda t: step(xs[t], second[t]), len(xs))
 
 
 if __name__ == "__main__":
