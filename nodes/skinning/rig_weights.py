@@ -52,9 +52,13 @@ def load_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     if path.suffix.lower() in (".glb", ".gltf"):
         g = read_gltf_skin(path)
         return g["vertices"], g["faces"]
+    import warnings
+
     import trimesh
     try:
-        m = trimesh.load(path, process=False, maintain_order=True, force="mesh")
+        with warnings.catch_warnings():   # trimesh's UV handling warns about faces without UVs
+            warnings.simplefilter("ignore", RuntimeWarning)
+            m = trimesh.load(path, process=False, maintain_order=True, force="mesh")
     except Exception as e:   # trimesh raises many types for a bad file
         raise UserError(f"{path}: expected a triangle mesh ({type(e).__name__}: {e})") from None
     if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
