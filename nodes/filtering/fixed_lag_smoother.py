@@ -191,6 +191,10 @@ class FixedLagSmoother:
         vel = (self._velocity[self.newest] @ self._flat).reshape(self.shape)
         return rest, vel
 
+    def current_prediction_weights(self) -> np.ndarray:
+        """The weights, per ring slot, that :meth:`predict` applies now (count must be ≥ 1)."""
+        return self._weights(self._predict, self._predict_short)
+
     def predict(self) -> np.ndarray | None:
         """Extrapolation one frame past the newest sample (None when empty)."""
         if self.count == 0:

@@ -9,9 +9,13 @@ Per frame, in this order (each step is its own module):
    (:mod:`robust_gate`), its gate narrowed by low sensor confidence (:mod:`sensor_confidence`) and a
    joint at half the gate is also rejected when one of its bones changed length
    (:class:`joint_consistency.BoneLengths`); when most joints fail, the whole frame is rejected;
-5. rejected and missing joints are replaced by the prediction and flagged; a joint rejected for
-   more than ``max_rejected`` frames in a row was right after all (the performer really moved that
-   way): it is re-acquired and its measurements of those frames are put back into the history;
+5. rejected and missing joints are replaced by the prediction and flagged. Decisions are revised
+   while the frames are still inside the lag: a rejection run that began with a moderate jump
+   (< ``soft_z`` gates) and whose measurements continue smoothly was real motion and is taken back;
+   a take-back is itself reverted when the joint then jumps back to its old track (a wrong burst:
+   rigid snaps look smooth until they end); a joint rejected for more than ``max_rejected``
+   frames in a row is re-acquired from its measurements (the history was wrong); a swap that
+   persists that long is accepted as the true labelling;
 6. the cleaned frame enters the fixed-lag smoother (eq. 3), which emits the frame ``lag`` back;
    joints moving slower than ``rest_speed`` get a larger Δ (``rest_delta``), faster than
    ``motion_speed`` the plain Δ, blended in between (both estimates are exact for uniform motion,
@@ -62,7 +66,6 @@ class SkeletonFilterConfig:
     reject_outliers: bool = True   # False: smoothing only
 
 
-
 @dataclass
 class FilteredSkeleton:
     positions: np.ndarray     # (N, 3) float64
@@ -99,7 +102,6 @@ class SkeletonFilter:
         self._takeback: dict[int, tuple[int, np.ndarray]] = {}   # joint → (first frame of run, history before it)
         self._all = np.ones(n_joints, dtype=bool)
         self.entry_z = np.zeros(n_joints)   # residual / gate at the first frame of the current rejected run
-        self.last_raw = None
 
     def reset(self) -> None:
         self.smoother.reset()
@@ -274,8 +276,7 @@ class SkeletonFilter:
         age = (s.newest - np.arange(s.window)) % s.window
         in_run = (age[:, None] < self.rejected_run[None, :]) & self._real[:, None]
         diff = np.where(in_run[:, :, None], self._measured - s.buffer, 0.0)
-        w = s._weights(s._predict, s._predict_short)
-        return predicted + np.tensordot(w, diff, axes=1)
+        return predicted + np.tensordot(s.current_prediction_weights(), diff, axes=1)
 
     def _restore_measurements(self, joints: np.ndarray, span: int | None = None, rebuild: bool = True) -> None:
         """Put the measurements of ``joints`` of the last ``span`` (default ``max_rejected``) frames
