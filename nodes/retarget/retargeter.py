@@ -21,6 +21,7 @@ from messages.joint_sets import J as NITE
 from nodes.forward_kinematics import joint_positions, matrices_to_quaternions
 from nodes.rig import Rig
 
+from .rotations import min_rotation
 from .constraints import TORSO_DEPTH, TORSO_LATERAL, apply_joint_limits, push_hands_out_of_torso
 from .foot_contact import FootContact
 from .input_guard import InputGuard
@@ -84,6 +85,9 @@ class Retargeter:
         self._foot_carrier = np.array([f[0] for f in self.plan.foot_landmarks])
         self._foot_offset = np.array([f[1] for f in self.plan.foot_landmarks]) - rig.rest_positions[self._foot_carrier]
         self._subtree = {j: [k for k in range(J) if self._descends(k, j)] for j, *_ in self.plan.limits}
+        # Legs in foot-landmark order (L, R): the limb whose lower bone carries that foot.
+        self._legs = [next(d for d in self.plan.limbs if d["lower"] == f[0]) for f in self.plan.foot_landmarks]
+        self._leg_subtree = [[k for k in range(J) if self._descends(k, d["lower"])] for d in self._legs]
         names = msg.joint_sets.NITE15_JOINTS + ("PELVIS",)
         self._lm_carrier = np.array([rig.landmarks[n].joint for n in names])
         self._lm_offset = np.array([rig.landmarks[n].position for n in names]) - rig.rest_positions[self._lm_carrier]
@@ -162,6 +166,8 @@ class Retargeter:
 
         translation, contact = self._root_translation(P, G, pos)
         pos += translation
+        if contact.any():
+            self._pin_feet(L, G, pos, contact)
 
         quat = matrices_to_quaternions(L)
         if self._last_quat is not None:               # keep quaternion signs continuous
@@ -209,6 +215,42 @@ class Retargeter:
         """(16, 3) the character's sensor landmarks in the posed rig (character frame)."""
         c = self._lm_carrier
         return pos[c] + np.einsum("nij,nj->ni", G[c], self._lm_offset)
+
+    def _pin_feet(self, L: np.ndarray, G: np.ndarray, pos: np.ndarray, contact: np.ndarray) -> None:
+        """Two-bone IK (in place) for planted feet the root shift could not pin (double support
+        with a stride that differs from the performer's): thigh and shin turn in their bend plane
+        so the ankle lands horizontally on its anchor; the foot keeps its local rotation."""
+        for k in np.flatnonzero(contact):
+            leg = self._legs[k]
+            hip, knee = leg["upper"], leg["lower"]
+            c = self._foot_carrier[k]
+            ankle = pos[c] + G[c] @ self._foot_offset[k]
+            target = ankle + self.horizontal @ (self.contact.anchor[k] - ankle)
+            if np.linalg.norm(target - ankle) < 1e-4:
+                continue
+            H, K = pos[hip], pos[knee]
+            l1, l2 = np.linalg.norm(K - H), np.linalg.norm(ankle - K)
+            to = target - H
+            D = np.clip(np.linalg.norm(to), abs(l1 - l2) + 1e-6, l1 + l2 - 1e-6)
+            e = to / max(np.linalg.norm(to), 1e-9)
+            n = np.cross(K - H, ankle - K)
+            if np.linalg.norm(n) < 1e-9:
+                n = G[hip] @ leg["n0"]
+            p = np.cross(n, e)
+            p /= max(np.linalg.norm(p), 1e-9)
+            if p @ (K - H) < 0:
+                p = -p
+            a = (l1 * l1 - l2 * l2 + D * D) / (2 * D)
+            knee_new = H + a * e + np.sqrt(max(l1 * l1 - a * a, 0.0)) * p
+            R1 = min_rotation(((K - H) / l1)[None], ((knee_new - H) / l1)[None])[0]
+            R2 = min_rotation((R1 @ (ankle - K) / l2)[None], ((H + D * e - knee_new) / l2)[None])[0]
+            G[hip] = R1 @ G[hip]
+            sub = self._leg_subtree[k]
+            G[sub] = (R2 @ R1) @ G[sub]
+            L[hip] = G[self.rig.parents[hip]].T @ G[hip]
+            L[knee] = G[hip].T @ G[knee]
+            pos[sub] = knee_new + ((R2 @ R1) @ (pos[sub] - K).T).T
+            pos[knee] = knee_new
 
     def _held(self, pflags: np.ndarray) -> RetargetResult:
         """No usable input: repeat the last pose (or the rest pose), flagged as held."""

@@ -48,9 +48,11 @@ def cmu_tables(rig):
     print("\n### Bone directions after retarget + FK onto MakeHuman (deg), every CMU clip\n")
     print("12 bones = all NiTE bones but TORSO→L_HIP/R_HIP, the sides of the rigid pelvis triangle whose shape is"
           " the character's own (their constant offset is listed separately).\n")
-    print("| clip | frames | absolute mean (12) | absolute p99 (12) | absolute mean (14) | pelvis-triangle sides mean |"
-          " paper mean (12) | paper p99 (12) | paper twist drift max / at end (deg) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("*absolute* = defaults (joint limits, hand constraint, contact fix with leg IK); *no fix* = the"
+          " same without the contact fix (pure rotation transfer); *paper* = eq. 1-2 without constraints.\n")
+    print("| clip | frames | absolute mean (12) | absolute p99 (12) | no fix mean / p99 (12) | absolute mean (14) |"
+          " pelvis-triangle sides mean | paper mean (12) | paper p99 (12) | paper twist drift max / at end (deg) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     twist_rows = []
     for name in CLIPS:
         clip = read_bvh(DATA / "mocap" / "cmu" / f"{name}.bvh")
@@ -59,6 +61,8 @@ def cmu_tables(rig):
         rt, res = run(rig, P, st)
         src = P @ rt.plan.C.T
         ea = bone_direction_errors(rig, res, src)
+        _, nres = run(rig, P, st, contact_fix=False)
+        en = bone_direction_errors(rig, nres, src)[:, MATCHABLE]
         _, pres = run(rig, P, st, method="paper", hand_constraint=False, joint_limits=False)
         _, ares = run(rig, P, st, hand_constraint=False, joint_limits=False)
         ep = bone_direction_errors(rig, pres, src)
@@ -70,12 +74,12 @@ def cmu_tables(rig):
                            ).reshape(len(P), len(joints))
         tri = [k for k in range(14) if k not in MATCHABLE]
         print(f"| {name} | {len(P)} | {ea[:, MATCHABLE].mean():.3f} | {np.percentile(ea[:, MATCHABLE], 99):.3f} |"
-              f" {ea.mean():.3f} | {ea[:, tri].mean():.2f} | {ep[:, MATCHABLE].mean():.3f} |"
+              f" {en.mean():.3f} / {np.percentile(en, 99):.3f} | {ea.mean():.3f} | {ea[:, tri].mean():.2f} | {ep[:, MATCHABLE].mean():.3f} |"
               f" {np.percentile(ep[:, MATCHABLE], 99):.3f} | {drift.max():.1f} / {drift[-1].max():.1f} |")
         worst = np.argsort(ea[:, MATCHABLE].mean(axis=0))[-1]
         if ea[:, MATCHABLE].mean(axis=0)[worst] > 0.05:
             print(f"|  | | worst of 12: {bone_name(MATCHABLE[worst])} {ea[:, MATCHABLE[worst]].mean():.2f} mean"
-                  f" (joint limits / hand constraint at work) | | | | | | |")
+                  f" (constraints at work) | | | | | | | |")
         for side in "LR":
             e = arm_twist_errors(rig, res, clip, rt.plan.C, side)
             twist_rows.append((name, side, e))

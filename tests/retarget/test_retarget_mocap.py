@@ -43,12 +43,20 @@ def absolute(rig, clip):
     return run(rig, P, c.frame_time)
 
 
+LEGS = [k for k, (a, b) in enumerate(NITE15_BONES) if {a, b} & {J["L_KNEE"], J["R_KNEE"]}]
+
+
 def test_absolute_matches_every_bone_direction(rig, clip, absolute):
+    """Default settings: directions exact but where a constraint acts — the contact fix's leg IK
+    bends planted legs a little to keep the feet still (character legs differ from the performer's)."""
     c, P = clip
     rt, res = absolute
     assert all(np.isfinite(r.rotations).all() and np.isfinite(r.root_translation).all() for r in res)
     err = bone_direction_errors(rig, res, P @ rt.plan.C.T)
     assert err[:, MATCHABLE].mean() <= 1.0
+    assert err[:, LEGS].mean() < 1.0
+    _, free = run(rig, P, c.frame_time, contact_fix=False)
+    err = bone_direction_errors(rig, free, P @ rt.plan.C.T)
     assert np.percentile(err[:, LIMBS], 99) < 0.5
     # The pelvis triangle keeps the character's proportions: its sides are off by the shape
     # difference only, a constant, not by motion.
