@@ -51,6 +51,8 @@ from nodes.runtime.paths import resolve
 
 #: decoded messages the reader thread keeps ready ahead of the loop
 READ_AHEAD = 64
+#: once the nodes of ``wait_nodes`` are listed, time for them to connect (4 discovery periods)
+NODE_SETTLE_S = 0.2
 #: the first message is scheduled this long after it is read
 START_DELAY_S = 0.05
 
@@ -66,11 +68,13 @@ class ReplayNode(Node):
         Parameter("topics", list, [], description="topics to play; empty = all"),
         Parameter("fast", bool, False, description="as fast as the graph consumes, without loss"),
         Parameter("pace_on", str, "", description="fast mode: topic whose stamps acknowledge consumed frames"),
-        Parameter("window", int, 4, range=(1, 10000), description="fast mode with pace_on: frames in flight"),
+        Parameter("window", int, 16, range=(1, 10000),
+                  description="fast mode with pace_on: frames in flight; more than the pipeline holds back (filter lag)"),
         Parameter("ack_timeout", float, 2.0, range=(0.01, 3600.0), description="fast mode: give up on an ack after (s)"),
         Parameter("drain_timeout", float, 10.0, range=(0.0, 3600.0),
                   description="fast mode: at the end, wait up to this long for subscribers to catch up (s)"),
         Parameter("wait_for", list, [], description="topics that need a subscriber before playing starts"),
+        Parameter("wait_nodes", list, [], description="nodes (by name) that must be running before playing starts"),
         Parameter("wait_timeout", float, 10.0, range=(0.0, 3600.0), description="start anyway after (s)"),
         Parameter("restamp", bool, False, description="shift stamps so that playback starts now"),
         Parameter("exit_at_end", bool, True, description="exit when the bag is done"),
@@ -113,9 +117,10 @@ class ReplayNode(Node):
         if p.pace_on:
             self.subscribe(p.pace_on, None, self._on_ack, queue=1000)
         self._diagnostics: dict[str, dict] = {}
+        self._directory = Directory()
+        self._nodes_seen: float | None = None
         if p.fast:
             self.subscribe("/diagnostics", msg.Diagnostics, self._on_diagnostics, queue=100)
-            self._directory = Directory()
         self._wait_started = time.monotonic()
         self._wait_timer = self.timer(0.01, self._check_ready)
         self._thread = threading.Thread(target=self._read, name="replay-reader", daemon=True)
@@ -138,11 +143,25 @@ class ReplayNode(Node):
         # subscribers to every topic ("*", e.g. bag record -a) are counted by the runtime per node
         return sum(getattr(self, "_wildcards", {}).values()) > 0
 
+    def _missing_nodes(self) -> list[str]:
+        """Nodes of ``wait_nodes`` not running yet. Once all are listed, they get
+        NODE_SETTLE_S (several discovery periods) to connect to each other."""
+        if not self.params.wait_nodes:
+            return []
+        running = {r.name for r in self._directory.records()}
+        missing = [f"node {n}" for n in self.params.wait_nodes if n not in running]
+        if missing:
+            self._nodes_seen = None
+            return missing
+        if self._nodes_seen is None:
+            self._nodes_seen = time.monotonic()
+        return [] if time.monotonic() - self._nodes_seen >= NODE_SETTLE_S else ["(connecting)"]
+
     def _check_ready(self) -> None:
         if self._ready.is_set():
             return
         waited = time.monotonic() - self._wait_started
-        missing = [t for t in self.wait_topics if not self._subscribed(t)]
+        missing = [t for t in self.wait_topics if not self._subscribed(t)] + self._missing_nodes()
         if missing and (self.params.wait_timeout == 0 or waited < self.params.wait_timeout):
             return
         if missing:

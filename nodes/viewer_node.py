@@ -32,7 +32,7 @@ class ViewerNode(Node):
         Parameter("headless", str, "auto", choices=("auto", "true", "false"),
                   description="auto: offscreen when there is no DISPLAY; true: always offscreen; false: a window"),
         Parameter("output_dir", str, "out/viewer",
-                  description="where frames go (headless; a window writes them only if this is set explicitly)"),
+                  description="folder for the frames, frames.jsonl, receipts.csv and viewer.gif (see write_frames)"),
         Parameter("width", int, 640, range=(64, 4096), description="image width (pixels)"),
         Parameter("height", int, 480, range=(64, 4096), description="image height (pixels)"),
         Parameter("every_n", int, 1, range=(1, 10000), description="draw every n-th /mesh message received"),

@@ -30,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     pl.add_argument("--topics", nargs="+", default=[], metavar="TOPIC", help="only these topics")
     pl.add_argument("--fast", action="store_true", help="as fast as the graph consumes, without loss")
     pl.add_argument("--pace-on", default="", metavar="TOPIC", help="fast mode: topic acknowledging frames")
-    pl.add_argument("--window", type=int, default=4, help="fast mode with --pace-on: frames in flight")
+    pl.add_argument("--window", type=int, default=16, help="fast mode with --pace-on: frames in flight")
     pl.add_argument("--wait-for", nargs="+", default=[], metavar="TOPIC",
                     help="wait for subscribers on these topics before playing")
     pl.add_argument("--wait-timeout", type=float, default=10.0)

@@ -366,17 +366,18 @@ class Sensor:
 class StampClock:
     """Maps a device clock (µs since the device started, or since a recording began) to Unix time.
 
-    Anchored at the first frame. ``track_drift`` (live devices) lets the offset follow the host
-    clock slowly (time constant ``drift_tau`` seconds): the device clock's frame-to-frame precision
-    is kept while a clock that runs fast or slow (the Dummy device stamps 33.0 ms per frame but
-    delivers every ~33.2 ms) does not wander away from Unix time. Without it (recordings) stamps
-    keep the recorded timing exactly. Re-anchored when the device clock jumps back by more than
+    Anchored at the first frame. ``track_drift`` (live devices) lets the offset between the clocks
+    follow the host clock slowly with an alpha-beta filter over (offset, rate difference), time
+    constant ``drift_tau`` seconds: the device clock's frame-to-frame precision is kept, host
+    jitter is smoothed, and a device clock that runs fast or slow (the Dummy device stamps 33.0 ms
+    per frame but delivers every ~33.2 ms) neither wanders away from Unix time nor lags it. Without
+    it (recordings) stamps keep the recorded timing exactly. Re-anchored when the device clock jumps back by more than
     ``jump`` seconds (a looped recording) or on :meth:`reset` (a reopened device). Depth and
     colour share one clock. Stamps never go backwards: a new anchor falls at least one ``period``
     after the last stamp (a recording played faster than real time runs ahead of the wall clock).
     """
 
-    def __init__(self, track_drift: bool = False, drift_tau: float = 10.0, jump: float = 0.25,
+    def __init__(self, track_drift: bool = False, drift_tau: float = 3.0, jump: float = 0.25,
                  period: float = 1 / 30) -> None:
         self._offset: float | None = None
         self._last_us = -1
@@ -385,12 +386,13 @@ class StampClock:
         self._period = period
         self._track = track_drift
         self._tau = drift_tau
-        self._last_now: float | None = None
+        self._skew = 0.0  # d(offset)/d(device time)
+        self._last_t: float | None = None
         self._prev: tuple[int, float] = (-1, 0.0)
 
     def reset(self) -> None:
         """Anchor again at the next frame (the device was reopened: its clock restarted)."""
-        self._offset = None
+        self._offset, self._last_t = None, None
 
     def stamp(self, timestamp_us: int, now: float | None = None) -> float:
         if self._offset is not None and timestamp_us == self._prev[0]:
@@ -399,11 +401,16 @@ class StampClock:
         t = timestamp_us * 1e-6
         if self._offset is None or timestamp_us < self._last_us - self._jump_us:
             self._offset = max(now, self._last_stamp + self._period) - t
-            self._last_us = timestamp_us
-        elif self._track and self._last_now is not None:
-            alpha = min(1.0, max(0.0, now - self._last_now) / self._tau)
-            self._offset += alpha * ((now - t) - self._offset)
-        self._last_now = now
+            self._last_us, self._skew = timestamp_us, 0.0
+        elif self._track and self._last_t is not None and t > self._last_t:
+            dt = t - self._last_t
+            a = min(1.0, dt / self._tau)
+            b = a * a / (2.0 - a)  # critically damped
+            predicted = self._offset + self._skew * dt
+            residual = (now - t) - predicted
+            self._offset = predicted + a * residual
+            self._skew += b * residual / dt
+        self._last_t = t
         self._last_us = max(self._last_us, timestamp_us)
         stamp = max(self._offset + t, self._last_stamp + 1e-6)
         self._last_stamp = stamp

@@ -104,7 +104,7 @@ class WindowScene:
     def render(self):
         self.vis.poll_events()
         self.vis.update_renderer()
-        image = (np.asarray(self.vis.capture_screen_float_buffer(do_render=False)) * 255).astype(np.uint8)
+        image = (np.asarray(self.vis.capture_screen_float_buffer(do_render=True)) * 255).astype(np.uint8)
         ctl = self.vis.get_view_control()
         cam = ctl.convert_to_pinhole_camera_parameters()
         view = np.asarray(cam.extrinsic)
