@@ -11,7 +11,8 @@ args:
   lag: {default: 4, description: "filter delay in frames (0 = none, smoothing then uses past frames only)"}
   skinning: {default: dqs, description: "lbs or dqs"}
   headless: {default: auto, description: "auto | true | false (viewer window needs a display)"}
-  out: {default: out/demo, description: "folder for the rendered frames (headless)"}
+  out: {default: out/demo, description: "folder for the rendered frames"}
+  frames: {default: auto, description: "write frames: auto (when headless) | true | false"}
   width: {default: 640, description: "frame width"}
   height: {default: 480, description: "frame height"}
   max_frames: {default: 0, description: "stop drawing after this many frames (0: all)"}
@@ -36,4 +37,4 @@ nodes:
     # the demo ends when the take has been drawn: the viewer exits 2 s after the last /mesh
     required: true
     params: {headless: $(arg headless), output_dir: $(arg out), width: $(arg width), height: $(arg height),
-             max_frames: $(arg max_frames), idle_exit: 2.0}
+             write_frames: $(arg frames), max_frames: $(arg max_frames), idle_exit: 2.0}

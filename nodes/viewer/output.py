@@ -2,8 +2,8 @@
 
 ``frames.jsonl`` has one line per written frame: its file, the source stamp and sequence number
 of the /mesh message drawn, the receipt latency, and the camera's view and projection matrices
-(OpenGL convention, as Open3D reports them) so that a test or a user can project 3D points into
-the picture. The GIF is assembled at the end from a subsample of the frames, at reduced size.
+(OpenGL convention, as Open3D reports them; offscreen rendering only) so that a test or a user can
+project 3D points into the picture. The GIF is assembled at the end from a subsample of the frames, at reduced size.
 """
 
 from __future__ import annotations

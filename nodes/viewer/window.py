@@ -102,24 +102,12 @@ class WindowScene:
         self._set_lines("rig", np.asarray(joints) - [SIDE_OFFSET, 0.0, 0.0], bone_segments(parents), RIG_SKELETON)
 
     def render(self):
+        """The window's picture; no camera matrices (the classic Visualizer's pinhole export does
+        not reproduce its own projection exactly), so frames.jsonl has none in window mode."""
         self.vis.poll_events()
         self.vis.update_renderer()
         image = (np.asarray(self.vis.capture_screen_float_buffer(do_render=True)) * 255).astype(np.uint8)
-        ctl = self.vis.get_view_control()
-        cam = ctl.convert_to_pinhole_camera_parameters()
-        view = np.asarray(cam.extrinsic)
-        K = cam.intrinsic.intrinsic_matrix
-        h, w = image.shape[:2]
-        near, far = 0.1, 100.0
-        # the pinhole intrinsics as an OpenGL projection (camera looking down +z in Open3D's
-        # classic convention: flip y and z to the OpenGL eye frame)
-        flip = np.diag([1.0, -1.0, -1.0, 1.0])
-        projection = np.array([
-            [2 * K[0, 0] / w, 0, 1 - 2 * K[0, 2] / w, 0],
-            [0, 2 * K[1, 1] / h, 2 * K[1, 2] / h - 1, 0],
-            [0, 0, -(far + near) / (far - near), -2 * far * near / (far - near)],
-            [0, 0, -1, 0]])
-        return image, flip @ view, projection
+        return image, None, None
 
     def close(self) -> None:
         self.vis.destroy_window()

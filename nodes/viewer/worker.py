@@ -87,8 +87,9 @@ def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
             frames += 1
             path = None
             if writer is not None:
-                meta = dict(meta, render_ms=round(render_ms, 2), width=int(image.shape[1]), height=int(image.shape[0]),
-                            view=view.tolist(), projection=projection.tolist())
+                meta = dict(meta, render_ms=round(render_ms, 2), width=int(image.shape[1]), height=int(image.shape[0]))
+                if view is not None:
+                    meta.update(view=view.tolist(), projection=projection.tolist())
                 path = str(writer.write(draw_readout(image, lines), meta))
             outbox.send(("rendered", {"frames": frames, "render_ms": render_ms, "file": path}))
     except Exception:

@@ -87,3 +87,44 @@ def test_a_window_without_a_display_is_a_clear_error(monkeypatch):
     node = ViewerNode(params={"headless": "false"})
     with pytest.raises(UserError, match="headless.*needs a display"):
         node.setup()
+
+
+@pytest.fixture
+def x_display(monkeypatch):
+    """A private X server (Xvfb) for the window mode; skipped where Xvfb is not installed."""
+    import os
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    if not shutil.which("Xvfb"):
+        pytest.skip("Xvfb not installed (apt-get install xvfb)")
+    number = 100 + os.getpid() % 400
+    server = subprocess.Popen(["Xvfb", f":{number}", "-screen", "0", "800x600x24", "-nolisten", "tcp"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_until(lambda: Path(f"/tmp/.X11-unix/X{number}").exists() or server.poll() is not None, 10,
+                   message="Xvfb up")
+        assert server.poll() is None, "Xvfb exited"
+        monkeypatch.setenv("DISPLAY", f":{number}")
+        yield f":{number}"
+    finally:
+        server.terminate()
+        server.wait(5)
+
+
+def test_window_mode_draws_on_a_display(x_display, tmp_path, body):
+    vertices, faces = body
+    out = tmp_path / "window"
+    with spin_node(ViewerNode, headless="auto", write_frames="true", output_dir=str(out), width=320, height=240,
+                   rig=False, skeleton=False) as viewer:
+        with TopicPublisher("/mesh/topology", msg.MeshTopology, latched=True) as topo, \
+                TopicPublisher("/mesh", msg.MeshVertices) as mesh:
+            topo.publish(msg.MeshTopology(rig="makehuman", faces=faces, rest_vertices=vertices, stamp=time.time()))
+            mesh.wait_for_subscribers(1)
+            wait_until(lambda: viewer.renderer_ready and viewer.topology is not None, 60, message="window ready")
+            mesh.publish(msg.MeshVertices(vertices=vertices, stamp=time.time()))
+            wait_until(lambda: frames_written(out), 30, message="a frame from the window")
+    record = frames_written(out)[0]
+    assert "view" not in record  # the window's camera is the user's: no matrices claimed
+    assert character_mask(np.asarray(Image.open(out / record["file"]))).mean() > 0.005
