@@ -141,3 +141,18 @@ def test_bad_rig_file_parameter_is_one_line_and_exit_2(tmp_path):
     lines = [ln for ln in proc.output.splitlines() if ln.strip()]
     assert any(str(bad) in ln and "unknown joint 'forearm.L'" in ln for ln in lines), proc.output
     assert "Traceback" not in proc.output
+
+
+def test_retarget_as_a_real_process_publishes_poses_with_source_stamps():
+    P = walker(5)
+    with spawn(["depthpuppet", "run", "retarget", "--param", "rig=rigs/humanoid/rig.yaml",
+                "--param", "method=paper"]) as proc, \
+            TopicProbe("/pose/raw", msg.Pose) as poses, TopicPublisher("/skeleton", msg.Skeleton) as pub:
+        pub.wait_for_subscribers(1, timeout=30.0)
+        wait_until(poses.connected, 30.0, message="probe connected to the retarget process")
+        for k in range(5):
+            pub.publish(_skeleton(P[k], 1000.0 + k))
+        got = poses.wait_for(5, timeout=20.0)
+        assert [m.stamp for m in got] == [1000.0 + k for k in range(5)]
+        assert all(m.rig == "humanoid" and m.rotations.shape == (19, 4) for m in got)
+        assert proc.popen.poll() is None

@@ -35,10 +35,11 @@ def test_real_kinect_takes(rig, shared_data, name):
     assert all(np.isfinite(r.rotations).all() and np.isfinite(r.root_translation).all() for r in res)
     assert all(np.allclose(np.linalg.norm(r.rotations, axis=1), 1.0, atol=1e-4) for r in res)
     counts = flipped_limb_frames(rig, res, take.stamps)
-    # At most one flipped frame per file (CAD-60 0512170134 has one, in a burst of leg glitches).
-    assert counts["flips"] <= 1, counts
+    assert counts["flips"] == 0, counts
     lm = np.array([landmark_positions(rig, r.global_rotations, r.positions) for r in res])
     inside_char = np.array([hands_inside_torso(p) for p in lm]).any(axis=1)
+    # One frame of UTKinect s05_e02 stays inside: pushing the hand out would overextend the elbow
+    # past its limit cone, and the limit wins.
     assert inside_char.sum() <= 1
     # Hands inside the torso were flagged as constrained.
     for r in np.flatnonzero([r.hands_pushed.any() for r in res]):
