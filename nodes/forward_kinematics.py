@@ -16,9 +16,12 @@ Conventions (the contract of ``messages.Pose`` for every rig in ``rigs/``):
 * Skinning matrices are ``global_j · inverse_bind_j``, i.e. ``[G_j | p_j - G_j · rest_j]``: they map
   a rest-pose vertex to its posed position (linear blend skinning).
 
-Everything is vectorised over an optional leading batch axis (frames); the joint loop runs over
-tree *levels* (joints of equal depth are composed together), so a 20-joint rig costs a handful of
-small batched matrix products.
+Everything is vectorised over an optional leading batch axis (frames). Rotations compose level by
+level (joints of equal depth together); positions are one product with a path matrix
+(:func:`joint_positions`, usable on its own when global rotations are already known). Functions:
+:func:`global_transforms` (4×4), :func:`skinning_matrices` (3×4, for LBS),
+:func:`global_rotations_positions`, :func:`joint_positions`, :func:`inverse_bind_matrices`,
+:func:`quaternions_to_matrices` / :func:`matrices_to_quaternions`.
 """
 
 from __future__ import annotations
