@@ -24,9 +24,9 @@ def test_recording_keeps_the_recorded_timing_exactly():
 
 def test_live_clock_that_runs_slow_stays_near_host_time():
     """The Dummy device stamps 33.0 ms per frame but delivers every 33.2 ms: 0.6 % slow."""
-    r = _run(StampClock(track_drift=True), 33000, 0.0332, 30 * 600, jitter=0.002)  # ten minutes
+    r = _run(StampClock(track_drift=True), 33000, 0.0332, 30 * 120, jitter=0.002)  # two minutes
     lag = r[:, 0] - r[:, 1]
-    assert abs(lag[-1]) < 0.1                      # without tracking it would be 3.6 s
+    assert abs(np.median(lag[-300:])) < 0.003      # untracked: 0.7 s behind by now, and growing
     assert np.all(np.diff(r[:, 1]) > 0)
     assert np.median(np.diff(r[-300:, 1])) == pytest.approx(0.0332, abs=2e-4)  # follows the real rate
     assert np.std(np.diff(r[-300:, 1])) < 0.0005   # much smoother than the 2 ms host jitter
