@@ -63,3 +63,29 @@ def test_bone_lengths_are_preserved_by_any_pose():
     parents = np.array(PARENTS)
     for j in range(1, 4):
         assert np.isclose(np.linalg.norm(pos[j] - pos[parents[j]]), np.linalg.norm(REST[j] - REST[parents[j]]))
+
+
+def test_matrix_quaternion_round_trip_matches_scipy_including_half_turns():
+    from nodes.forward_kinematics import matrices_to_quaternions, quaternions_to_matrices
+    R = Rotation.random(500, random_state=5)
+    extra = Rotation.from_rotvec([[np.pi, 0, 0], [0, np.pi, 0], [0, 0, np.pi], [0, 0, 0], [1e-9, 0, 0]])
+    R = Rotation.concatenate([R, extra])
+    expected = R.as_quat(scalar_first=True)
+    expected *= np.where(expected[:, :1] < 0, -1.0, 1.0)
+    got = matrices_to_quaternions(R.as_matrix())
+    # q and -q are the same rotation; compare up to sign.
+    assert np.minimum(np.abs(got - expected).max(axis=1), np.abs(got + expected).max(axis=1)).max() < 1e-12
+    np.testing.assert_allclose(quaternions_to_matrices(got), R.as_matrix(), atol=1e-12)
+
+
+def test_joint_positions_from_global_rotations_equals_walking_the_tree():
+    from nodes.forward_kinematics import joint_positions
+    q = Rotation.random(3 * 4, random_state=6).as_quat(scalar_first=True).reshape(3, 4, 4)
+    rot, pos = global_rotations_positions(PARENTS, REST, q, [[0, 0, 1]] * 3)
+    walked = np.empty_like(pos)
+    for f in range(3):
+        walked[f, 0] = REST[0] + [0, 0, 1]
+        for j in range(1, 4):
+            p = PARENTS[j]
+            walked[f, j] = walked[f, p] + rot[f, p] @ (REST[j] - REST[p])
+    np.testing.assert_allclose(joint_positions(PARENTS, REST, rot, [[0, 0, 1]] * 3), walked, atol=1e-12)
