@@ -86,3 +86,25 @@ def test_process_exits_promptly_on_sigint_and_says_nite_is_missing_once():
     assert elapsed < 2.0
     assert p.output.count("NiTE2 not found") == 1
     assert "Traceback" not in p.output
+
+
+def test_bag_recorder_records_depth_from_the_node(tmp_path):
+    """/depth of the live node into an MCAP bag with the bag recorder, both real processes."""
+    from nodes.bag.bagfile import BagReader
+    bag = tmp_path / "live.mcap"
+    with TopicProbe("/depth", msg.DepthImage) as probe, \
+            spawn(["depthpuppet", "bag", "record", "/depth", "-o", str(bag)]) as rec, \
+            spawn(["depthpuppet", "run", "sensor_openni2", "-p", "uri=dummy", "-p", "skeleton=off"]) as sensor:
+        probe.wait_for(40, timeout=20)
+        sensor.popen.send_signal(signal.SIGINT)
+        assert sensor.wait(10) == 0, sensor.output
+        rec.popen.send_signal(signal.SIGINT)
+        assert rec.wait(10) == 0, rec.output
+        published = {m.seq: m for m in probe.received}
+    got = [m.decode() for m in BagReader(bag).messages()]
+    assert len(got) >= 30
+    for m in got:
+        assert isinstance(m, msg.DepthImage) and m.depth.shape == (240, 320)
+        if m.seq in published:  # the same frame as a live subscriber saw: bit-exact
+            assert np.array_equal(m.depth, published[m.seq].depth) and m.stamp == published[m.seq].stamp
+    assert sum(m.seq in published for m in got) >= 20
