@@ -46,6 +46,7 @@ from nodes.bag.info import bag_info
 from nodes.bag.player import PlayItem, play_items, played_span
 from nodes.runtime import Node, Parameter
 from nodes.runtime.discovery import Directory
+from nodes.runtime.node import DIAGNOSTICS_TOPIC
 from nodes.runtime.errors import UserError
 from nodes.runtime.paths import resolve
 
@@ -89,7 +90,8 @@ class ReplayNode(Node):
         unknown = [t for t in p.topics if t not in self.info.topics]
         if unknown:
             raise UserError(f"{p.bag}: topic {unknown[0]!r} is not in the bag (it has {', '.join(self.info.topics)})")
-        played = [t for t in self.info.topics if not p.topics or t in p.topics]
+        # /diagnostics (when a bag was recorded with it) is this node's own health topic: not replayed
+        played = [t for t in self.info.topics if (not p.topics or t in p.topics) and t != DIAGNOSTICS_TOPIC]
         self.pubs = {t: self.publisher(t, msg.TYPES[self.info.topics[t].type_name], latched=self.info.topics[t].latched)
                      for t in played}
         if p.wait_for:
@@ -125,7 +127,7 @@ class ReplayNode(Node):
         self._wait_timer = self.timer(0.01, self._check_ready)
         self._thread = threading.Thread(target=self._read, name="replay-reader", daemon=True)
         self._thread.start()
-        first, last, n = played_span(self.info, p.topics, p.start)
+        first, last, n = played_span(self.info, list(self.pubs), p.start)
         self._span = last - first
         self._bar = None
         if p.progress and sys.stderr.isatty():
@@ -290,7 +292,7 @@ class ReplayNode(Node):
                 return
         shift = None
         try:
-            for item in play_items(self.path, topics=p.topics or None, start=p.start, loop=p.loop,
+            for item in play_items(self.path, topics=p.topics or list(self.pubs), start=p.start, loop=p.loop,
                                    allow_truncated=p.allow_truncated, info=self.info):
                 if self.stopping:
                     return
@@ -317,5 +319,5 @@ class ReplayNode(Node):
 
     def teardown(self) -> None:
         self._stop.set()
-        if self._bar is not None:
+        if getattr(self, "_bar", None) is not None:
             self._bar.close()
