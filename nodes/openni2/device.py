@@ -324,8 +324,8 @@ class Sensor:
                 continue
             vf = stream.read_frame()
             try:
-                out.append(Frame(sensor, copy_frame(vf, sensor, flip=self.mirror[sensor]), int(vf.timestamp), int(vf.frameIndex),
-                                 self.intrinsics[sensor]))
+                image = copy_frame(vf, sensor, flip=self.mirror[sensor])
+                out.append(Frame(sensor, image, int(vf.timestamp), int(vf.frameIndex), self.intrinsics[sensor]))
             finally:
                 vf.close()
             self.last_index[sensor] = out[-1].index
