@@ -55,6 +55,7 @@ def import_bvh(path: str | Path, out: str | Path, *, rate_hz: float = 30.0, seed
     from nodes.bvh import bvh_positions_nite15, read_bvh  # the retarget package's BVH support
 
     from .sensor_model import simulate
+    _check_text(path)
     clip = read_bvh(path)
     truth_all = bvh_positions_nite15(clip, include_reference=keep_reference)
     step = downsample_step(clip.frame_time, rate_hz)
@@ -80,6 +81,19 @@ def import_bvh(path: str | Path, out: str | Path, *, rate_hz: float = 30.0, seed
                 **{f"sensor_model.{k}": str(v) for k, v in sim.params.items()}, "sensor_model.seed": str(seed)}
         bag.add_metadata(IMPORT_METADATA, meta)
     return meta
+
+
+def _check_text(path: str | Path) -> None:
+    """A one-line error for a binary or unreadable file, before a text parser sees it."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise UserError(f"{path}: cannot read: {e.strerror}") from None
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        raise UserError(f"{path}: line {line}: not a text file (byte {e.start} is not UTF-8)") from None
 
 
 def import_file(fmt: str, path: str | Path, out: str | Path, **options) -> dict:

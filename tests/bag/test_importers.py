@@ -258,8 +258,11 @@ def test_wrong_format_and_empty_files_are_one_line_errors(shared_data, tmp_path)
     cad = cad60_files(shared_data)[0]
     empty = tmp_path / "empty.txt"
     empty.write_text("")
+    binary = tmp_path / "binary.bvh"
+    binary.write_bytes(b"\x89MCAP0\r\n" + bytes(range(256)))
     cases = [("cad60", ut, "line 1"), ("utkinect", cad, "line 1"), ("msr3d", cad, "line 1"),
-             ("cad60", empty, "line 1"), ("bvh", cad, "line")]
+             ("cad60", empty, "line 1"), ("bvh", cad, "line"), ("bvh", empty, ""), ("bvh", binary, "line 1"),
+             ("msr3d", binary, "line 1")]
     for fmt, path, where in cases:
         r = subprocess.run([sys.executable, "-m", "nodes.cli", "bag", "import", fmt, str(path), "-o",
                             str(tmp_path / "x.mcap")], capture_output=True, text=True, timeout=60)
