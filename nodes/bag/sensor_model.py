@@ -89,6 +89,11 @@ class SimulatedTake:
     params: dict = field(default_factory=dict)
 
     @property
+    def labels(self) -> list[tuple[str, np.ndarray]]:
+        """Per frame: (kind, affected joint indices) — what ``/skeleton/label`` carries."""
+        return list(zip(self.kinds, self.joints))
+
+    @property
     def wrong(self) -> np.ndarray:
         """(T,) bool: frames a filter should reject."""
         return np.array([k != "ok" for k in self.kinds])
