@@ -152,7 +152,9 @@ def simulate(truth: np.ndarray, rate_hz: float, seed: int = 0, *, wrong_frame_ra
     dt = 1.0 / rate_hz
 
     bone_rho = np.exp(-dt / BONE_TAU_S)
-    scale = _ar1(rng, (T, len(NITE15_BONES)), bone_wobble * BONE_STD_M / _bone_lengths(truth), bone_rho, None)
+    # relative wobble per bone; a zero-length bone (degenerate input) stays zero
+    lengths = np.maximum(_bone_lengths(truth), 1e-6)
+    scale = _ar1(rng, (T, len(NITE15_BONES)), bone_wobble * BONE_STD_M / lengths, bone_rho, None)
     P = _wobble_bones(truth, scale) if bone_wobble else truth.copy()
     rho = JITTER_RHO ** (FIT_RATE_HZ / rate_hz)
     P += _ar1(rng, (T, 15, 3), jitter * JITTER_SIGMA_M, rho, JITTER_DOF)
