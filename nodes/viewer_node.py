@@ -21,6 +21,21 @@ import messages as msg
 from nodes.runtime import Node, Parameter, UserError
 
 
+#: recent messages kept per topic to find the one with a mesh frame's stamp
+KEEP = 60
+
+
+def _keep(store: OrderedDict, m) -> None:
+    store[m.stamp] = m
+    while len(store) > KEEP:
+        store.popitem(last=False)
+
+
+def _at(store: OrderedDict, stamp: float):
+    """The message with ``stamp``, else the newest one (None if there is none)."""
+    return store.get(stamp) or (next(reversed(store.values())) if store else None)
+
+
 def display_available() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
@@ -73,7 +88,6 @@ class ViewerNode(Node):
                                    lambda reply: self.call_soon_threadsafe(self._on_worker, reply))
         self.topology: msg.MeshTopology | None = None
         self.topology_key = None
-        self.skeleton: msg.Skeleton | None = None
         self.rig: msg.Rig | None = None
         self.poses: OrderedDict[float, msg.Pose] = OrderedDict()
         self.received = 0
@@ -85,9 +99,12 @@ class ViewerNode(Node):
         self.diagnostics_extra["viewer"] = self.counts
         self.mesh_sub = self.subscribe("/mesh", msg.MeshVertices, self.on_mesh, queue="latest")
         self.subscribe("/mesh/topology", msg.MeshTopology, self.on_topology, queue=4)
+        # skeletons and labels are kept by stamp, to draw the ones of the frame the mesh comes from
+        # (the filter's lag puts the mesh frames behind the sensor's)
+        self.skeletons: OrderedDict[float, msg.Skeleton] = OrderedDict()
+        self.labels: OrderedDict[float, msg.FrameLabel] = OrderedDict()
         if p.skeleton:
-            self.subscribe("/skeleton", msg.Skeleton, self.on_skeleton, queue="latest")
-        self.label: msg.FrameLabel | None = None
+            self.subscribe("/skeleton", msg.Skeleton, self.on_skeleton, queue=100)
         self.label_sub = None  # subscribed once the viewer can draw (see _maybe_ready)
         self.renderer_ready = False
         if p.rig:
@@ -116,21 +133,19 @@ class ViewerNode(Node):
         labels (shown in the readout). A replay can wait for that subscriber (``wait_for:
         [/skeleton/label]``) so that a take is drawn from its first frame."""
         if self.renderer_ready and self.topology is not None and self.label_sub is None:
-            self.label_sub = self.subscribe("/skeleton/label", msg.FrameLabel, self.on_label, queue="latest")
+            self.label_sub = self.subscribe("/skeleton/label", msg.FrameLabel, self.on_label, queue=100)
 
     def on_label(self, m: msg.FrameLabel) -> None:
-        self.label = m
+        _keep(self.labels, m)
 
     def on_skeleton(self, m: msg.Skeleton) -> None:
-        self.skeleton = m
+        _keep(self.skeletons, m)
 
     def on_rig(self, m: msg.Rig) -> None:
         self.rig = m
 
     def on_pose(self, m: msg.Pose) -> None:
-        self.poses[m.stamp] = m
-        while len(self.poses) > 60:
-            self.poses.popitem(last=False)
+        _keep(self.poses, m)
 
     def on_mesh(self, m: msg.MeshVertices) -> None:
         now = time.time()
@@ -156,15 +171,16 @@ class ViewerNode(Node):
 
     def _frame(self, m: msg.MeshVertices, now: float) -> tuple:
         rig_joints = rig_parents = None
-        pose = self.poses.get(m.stamp) or (next(reversed(self.poses.values())) if self.poses else None)
+        pose = _at(self.poses, m.stamp)
         if self.rig is not None and pose is not None and len(pose.rotations) == len(self.rig.parents):
             from nodes.forward_kinematics import global_rotations_positions
             _, rig_joints = global_rotations_positions(self.rig.parents, self.rig.rest_positions,
                                                        pose.rotations, pose.root_translation)
             rig_parents = np.array(self.rig.parents)
         skeleton = None
-        if self.skeleton is not None and self.skeleton.positions.shape == (15, 3):
-            skeleton = np.array(self.skeleton.positions)
+        sk = _at(self.skeletons, m.stamp)
+        if sk is not None and sk.positions.shape == (15, 3):
+            skeleton = np.array(sk.positions)
         lines = []
         if self.params.readout:
             st = self.mesh_sub.stats
@@ -172,8 +188,9 @@ class ViewerNode(Node):
             render = f"{np.median(self.render_ms[-30:]):.0f} ms" if self.render_ms else "-"
             lines = [f"/mesh {st.rate():5.1f} Hz   latency {np.median(lat):5.1f} ms (p99 {np.percentile(lat, 99):.1f})",
                      f"frame {m.seq}   missed {st.missed}   render {render}"]
-            if self.label is not None and self.label.kind != "ok":
-                lines.append(f"sensor model: {self.label.kind} frame (joints {', '.join(map(str, self.label.joints.tolist()))})")
+            label = self.labels.get(m.stamp)
+            if label is not None and label.kind != "ok":
+                lines.append(f"sensor model: {label.kind} frame (joints {', '.join(map(str, label.joints.tolist()))})")
         meta = {"stamp": m.stamp, "seq": m.seq, "received": now, "latency_ms": round((now - m.stamp) * 1e3, 3),
                 "pose_stamp": pose.stamp if pose is not None else None}
         normals = np.array(m.normals) if m.normals is not None else None

@@ -28,6 +28,8 @@ RIG_SKELETON = (0.30, 0.60, 1.00)
 
 #: how far beside the character the stick figures stand (m, along the character's left axis)
 SIDE_OFFSET = 0.9
+#: how far the follow camera may trail the character (m per axis)
+MAX_TRAIL = 0.3
 
 
 def prepare_headless_environment() -> None:
@@ -36,6 +38,9 @@ def prepare_headless_environment() -> None:
     Without it, Open3D 0.19's headless EGL path calls ``eglInitialize`` on the default
     (X11) platform and fails with "eglInitialize failed" when there is no display."""
     os.environ.setdefault("EGL_PLATFORM", "surfaceless")
+    if not os.environ.get("XDG_RUNTIME_DIR"):  # else Mesa prints "XDG_RUNTIME_DIR is invalid"
+        import tempfile
+        os.environ["XDG_RUNTIME_DIR"] = tempfile.mkdtemp(prefix="depthpuppet-xdg-")
 
 
 def bone_segments(parents: np.ndarray) -> np.ndarray:
@@ -198,9 +203,13 @@ class CharacterScene:
 
     # ---------------------------------------------------------------- camera
     def _follow(self, vertices: np.ndarray) -> None:
-        """Keep the character in the middle: the camera's target glides after its centre."""
+        """Keep the character in the middle: the camera's target glides after its centre, but never
+        trails it by more than ``MAX_TRAIL`` metres, so that even a jump stays in the picture."""
         target = np.array([float(vertices[:, 0].mean()), self.floor_y + 0.85, float(vertices[:, 2].mean())])
-        self.centre = target if self.centre is None else self.centre + 0.25 * (target - self.centre)
+        if self.centre is None:
+            self.centre = target
+        glided = self.centre + 0.25 * (target - self.centre)
+        self.centre = target + np.clip(glided - target, -MAX_TRAIL, MAX_TRAIL)
 
     def camera_points(self) -> tuple[np.ndarray, np.ndarray]:
         """(target, eye): looking at the character from the front (+z), slightly from above."""

@@ -15,8 +15,10 @@ Protocol (one-way pipes, pickled tuples; numpy arrays ride along)::
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
+import sys
 import signal
 import threading
 import time
@@ -47,6 +49,22 @@ def _make_scene(cfg: RenderConfig):
     return CharacterScene(cfg.width, cfg.height, floor=cfg.floor)
 
 
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Filament greets on stdout ("FEngine (64 bits) created at …", "EGL(1.5)"): not the user's
+    business. Errors still go to stderr."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
 def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
     """Entry point of the render process."""
     # the launcher stops a node by signalling its whole process group: the node, not this
@@ -57,7 +75,8 @@ def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
     # otherwise take a core from retarget/filter/skin (llvmpipe renders on the CPU)
     os.nice(NICENESS)
     try:
-        scene = _make_scene(cfg)
+        with _quiet_stdout():
+            scene = _make_scene(cfg)
     except Exception as e:  # e.g. no EGL/OpenGL library, or no display for a window
         outbox.send(("error", f"{type(e).__name__}: {e}"))
         return
