@@ -128,3 +128,22 @@ def test_window_mode_draws_on_a_display(x_display, tmp_path, body):
     record = frames_written(out)[0]
     assert "view" not in record  # the window's camera is the user's: no matrices claimed
     assert character_mask(np.asarray(Image.open(out / record["file"]))).mean() > 0.005
+
+
+def test_every_n_and_max_frames_then_exit(tmp_path, body):
+    vertices, faces = body
+    out = tmp_path / "some"
+    with spin_node(ViewerNode, headless="true", output_dir=str(out), width=160, height=120, every_n=3,
+                   max_frames=2, exit_after=True, gif=False, rig=False, skeleton=False) as viewer:
+        with TopicPublisher("/mesh/topology", msg.MeshTopology, latched=True) as topo, \
+                TopicPublisher("/mesh", msg.MeshVertices) as mesh:
+            topo.publish(msg.MeshTopology(rig="makehuman", faces=faces, rest_vertices=vertices, stamp=time.time()))
+            mesh.wait_for_subscribers(1)
+            wait_until(lambda: viewer.renderer_ready and viewer.topology is not None, 60, message="viewer ready")
+            for k in range(1, 8):
+                mesh.publish(msg.MeshVertices(vertices=vertices, stamp=time.time()))
+                wait_until(lambda: viewer.received == k, 10, message=f"message {k} received")
+            wait_until(lambda: viewer.stopping, 30, message="exit after max_frames")
+    assert viewer.exit_code == 0
+    assert [r["seq"] for r in read_index(out)] == [1, 4]  # every third message, two of them
+    assert not (out / "viewer.gif").exists()
