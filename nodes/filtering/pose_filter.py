@@ -35,7 +35,7 @@ from .robust_gate import RobustGate
 class PoseFilterConfig:
     window: int = 15
     lag: int = 4
-    delta: float = 2.0
+    delta: float = 1.0
     predict_delta: float = 0.5
     gate_k: float = 6.0
     gate_floor_rad: float = 0.35       # ≈ 20°

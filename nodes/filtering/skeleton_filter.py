@@ -43,7 +43,7 @@ from .sensor_confidence import gate_scale
 class SkeletonFilterConfig:
     window: int = 15
     lag: int = 4
-    delta: float = 2.0
+    delta: float = 1.0
     predict_delta: float = 0.5     # smoothness of the one-step prediction the gate compares with
     warmup: int = 3                # frames after a reset during which the gate is ``warmup_scale`` wider
     warmup_scale: float = 5.0
@@ -59,8 +59,8 @@ class SkeletonFilterConfig:
     soft_z: float = 3.0            # a rejection run that began below this many gates may be taken back
     confidence_threshold: float = 0.5
     rest_delta: float | None = 40.0  # Δ for joints at rest (None: Δ everywhere) …
-    rest_speed: float = 0.2        # … below this speed (m/s); plain Δ above ``motion_speed``,
-    motion_speed: float = 0.5      # blended in between
+    rest_speed: float = 0.1        # … below this speed (m/s); plain Δ above ``motion_speed``,
+    motion_speed: float = 0.3      # blended in between
     rate_hz: float = 30.0
     smooth: bool = True            # False: outlier rejection only (lag 0, no smoothing)
     reject_outliers: bool = True   # False: smoothing only

@@ -9,9 +9,9 @@ read → exact NiTE-15 positions at 30 Hz (the truth) → the bag importer's sen
 method under test on the positions → retarget (nodes.retarget, MakeHuman rig, method absolute) →
 forward kinematics (nodes.forward_kinematics). Errors are against the truth put through the same
 retarget (its foot-contact fix off, so that root translation reflects the filter, not the contact
-state machine). Evaluation seeds (200, 201, …) differ from the seeds our defaults were tuned on
-(outlier gate: 0–9; Δ: 100) and from those the baselines' free parameters are tuned on here
-(1000, 1001).
+state machine). Evaluation seeds (300, 301, …) differ from the seeds our defaults were tuned on
+(outlier gate: 0–9, checked on 100–109 and 200–209; Δ and the rest speeds: 100 and 200) and from
+those the baselines' free parameters are tuned on here (1000, 1001).
 
 Real data: CAD-60 0512172825 (standing still) and 0512164529 (brushing teeth); no truth, so
 jitter (mean ‖second difference‖), the fraction of frames flagged and the lag against raw.
@@ -270,7 +270,7 @@ def main() -> int:
         "paper offline (whole take)": lambda x, c, s: run_paper_offline(x, c, s, sigma, delta=paper_delta),
         **{f"ours lag {L}": (lambda L: lambda x, c, s: run_ours(x, c, s, L))(L) for L in LAGS},
     }
-    seeds = list(range(200, 200 + args.seeds))
+    seeds = list(range(300, 300 + args.seeds))
     pipelines = character_pipelines(rig, methods)
     structural = {name: (None if name.startswith("paper") else int(name.rsplit(" ", 1)[-1]) if "lag" in name else 0)
                   for name in pipelines}
