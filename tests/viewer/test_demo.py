@@ -104,6 +104,8 @@ def test_silhouette_matches_the_projected_rig(demo):
         height_ratio.append((ys.max() - ys.min()) / max(px[:, 1].max() - px[:, 1].min(), 1))
     assert matched >= 0.9 * len(demo["index"]), (matched, len(demo["index"]))
     inside = np.array(inside)
+    print(f"rig joints on the silhouette: {inside.mean():.3f} of {inside.size}; silhouette/joints height "
+          f"p5/median/p95 {np.percentile(height_ratio, [5, 50, 95]).round(3)}")
     assert inside.mean() > 0.95, inside.mean(0)
     assert 1.0 < np.median(height_ratio) < 1.5 and np.percentile(height_ratio, 5) > 0.9, np.percentile(height_ratio, [5, 50, 95])
 
@@ -119,16 +121,26 @@ def test_frames_change_where_the_clip_moves(demo):
         moved = np.linalg.norm((pb - pb[0]) - (pa - pa[0]), axis=1)
         change.append(diff.sum() / max(ma.sum(), 1))
         motion.append(moved.mean())
-        if diff.sum() > 50:
+        shifted = np.linalg.norm(pb - pa, axis=1) > 3  # joints that moved in the picture
+        if diff.sum() > 50 and shifted.any():
+            # the changed pixels lie along the bones of the joints that moved (in either frame)
+            parents = demo["rig"].parents
+            bones = [(j, int(parents[j])) for j in range(len(parents)) if parents[j] >= 0
+                     and (shifted[j] or shifted[parents[j]])]
             near = np.zeros((H, W), bool)
-            for p in np.r_[pa, pb]:
-                x, y = int(round(p[0])), int(round(p[1]))
-                if 0 <= x < W and 0 <= y < H:
-                    near[y, x] = True
+            for q in (pa, pb):
+                for child, parent in bones:
+                    points = q[parent] + np.linspace(0, 1, 12)[:, None] * (q[child] - q[parent])
+                    x, y = np.round(points).astype(int).T
+                    ok = (x >= 0) & (x < W) & (y >= 0) & (y < H)
+                    near[y[ok], x[ok]] = True
             dist = distance_transform_edt(~near)
-            # changed pixels are near the joints: within half the distance between shoulder and hip
-            changed_near_joints.append((dist[diff] < 25).mean())
+            # within a limb's thickness (~12 px at this size) of a moving bone
+            changed_near_joints.append((dist[diff] < 12).mean())
     change, motion = np.array(change), np.array(motion)
+    print(f"{len(change)} frame pairs: silhouette change median {np.median(change):.3f} of its area; "
+          f"correlation with joint motion {np.corrcoef(change, motion)[0, 1]:.2f}; "
+          f"changed pixels near moving bones median {np.median(changed_near_joints):.3f}")
     assert (change > 0.1).mean() > 0.5, change           # the character moves through the take
     assert np.corrcoef(change, motion)[0, 1] > 0.3, (change, motion)  # more joint motion, more change
     assert np.median(changed_near_joints) > 0.8, changed_near_joints
@@ -147,4 +159,6 @@ def test_record_and_hz_attached_the_demo_keeps_its_rate(demo):
     assert abs(1.0 / np.median(np.diff(receipts[:, 2])) - RATE) < 3.0
     # and topic hz saw ~30 Hz while attached
     rates = [float(x) for x in re.findall(r"average rate: ([\d.]+) Hz", demo["hz"])]
+    print(f"bag: /mesh {mesh.count} msgs at {mesh.rate_hz:.2f} Hz, gaps {mesh.gaps}; viewer received "
+          f"{len(receipts)} at {1.0 / np.median(np.diff(receipts[:, 2])):.2f} Hz; topic hz median {np.median(rates):.2f} Hz")
     assert rates and abs(np.median(rates) - RATE) < 1.5, demo["hz"][-500:]
