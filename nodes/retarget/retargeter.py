@@ -12,6 +12,7 @@ above the ankle level of the floor) → foot-contact fix. Output: a Pose's field
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -226,31 +227,32 @@ class Retargeter:
             c = self._foot_carrier[k]
             ankle = pos[c] + G[c] @ self._foot_offset[k]
             target = ankle + self.horizontal @ (self.contact.anchor[k] - ankle)
-            if np.linalg.norm(target - ankle) < 1e-4:
+            miss = target - ankle
+            if miss @ miss < 1e-8:          # the root shift already pinned this foot
                 continue
             H, K = pos[hip], pos[knee]
-            l1, l2 = np.linalg.norm(K - H), np.linalg.norm(ankle - K)
-            to = target - H
-            D = np.clip(np.linalg.norm(to), abs(l1 - l2) + 1e-6, l1 + l2 - 1e-6)
-            e = to / max(np.linalg.norm(to), 1e-9)
-            n = np.cross(K - H, ankle - K)
-            if np.linalg.norm(n) < 1e-9:
+            thigh, shin, to = K - H, ankle - K, target - H
+            l1, l2, dist = math.sqrt(thigh @ thigh), math.sqrt(shin @ shin), math.sqrt(to @ to)
+            D = min(max(dist, abs(l1 - l2) + 1e-6), l1 + l2 - 1e-6)
+            e = to / max(dist, 1e-9)
+            n = _cross3(thigh, shin)
+            if n @ n < 1e-18:
                 n = G[hip] @ leg["n0"]
-            p = np.cross(n, e)
-            p /= max(np.linalg.norm(p), 1e-9)
-            if p @ (K - H) < 0:
+            p = _cross3(n, e)
+            p = p / max(math.sqrt(p @ p), 1e-9)
+            if p @ thigh < 0:
                 p = -p
             a = (l1 * l1 - l2 * l2 + D * D) / (2 * D)
-            knee_new = H + a * e + np.sqrt(max(l1 * l1 - a * a, 0.0)) * p
-            R1 = min_rotation(((K - H) / l1)[None], ((knee_new - H) / l1)[None])[0]
-            R2 = min_rotation((R1 @ (ankle - K) / l2)[None], ((H + D * e - knee_new) / l2)[None])[0]
+            knee_new = H + a * e + math.sqrt(max(l1 * l1 - a * a, 0.0)) * p
+            R1 = min_rotation(np.stack([thigh / l1]), np.stack([(knee_new - H) / l1]))[0]
+            R2 = min_rotation(np.stack([R1 @ shin / l2]), np.stack([(H + D * e - knee_new) / l2]))[0]
+            R21 = R2 @ R1
             G[hip] = R1 @ G[hip]
             sub = self._leg_subtree[k]
-            G[sub] = (R2 @ R1) @ G[sub]
+            G[sub] = R21 @ G[sub]
             L[hip] = G[self.rig.parents[hip]].T @ G[hip]
             L[knee] = G[hip].T @ G[knee]
-            pos[sub] = knee_new + ((R2 @ R1) @ (pos[sub] - K).T).T
-            pos[knee] = knee_new
+            pos[sub] = knee_new + (pos[sub] - K) @ R21.T
 
     def _held(self, pflags: np.ndarray) -> RetargetResult:
         """No usable input: repeat the last pose (or the rest pose), flagged as held."""
@@ -309,6 +311,10 @@ class Retargeter:
         feet_char = pos[c] + (G[c] @ self._foot_offset[:, :, None])[..., 0] + translation
         translation = translation + self.contact.correct(feet_char, self.horizontal, planted & ~before)
         return translation, planted
+
+
+def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def retarget_sequence(rig: Rig, positions: np.ndarray, stamps: np.ndarray | None = None,

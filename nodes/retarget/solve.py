@@ -115,9 +115,9 @@ def _follow_and_swing(G: np.ndarray, P: np.ndarray, state: SolverState) -> None:
         G[s["joint"]] = Gp @ min_rotation(s["r_hat"], local_dir)
 
 
-def _smoothstep(x, lo, hi):
-    t = np.clip((x - lo) / (hi - lo), 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
+def _ramp(x, lo, hi):
+    """0 below ``lo``, 1 above ``hi``, linear between (np.clip's wrapper costs ~5 µs)."""
+    return np.minimum(np.maximum((x - lo) * (1.0 / (hi - lo)), 0.0), 1.0)
 
 
 def solve_absolute(plan: Plan, P: np.ndarray, state: SolverState, dt: float = 1 / 30
@@ -144,10 +144,10 @@ def solve_absolute(plan: Plan, P: np.ndarray, state: SolverState, dt: float = 1 
     phi_meas = np.where(folded, phi_meas - np.copysign(np.pi, phi_meas), phi_meas)
     # Distance of the middle joint from the line through the outer two.
     offset = len1 * len2 * sin_b / np.maximum(unit(v1 + v2)[1], 1e-9)
-    w = _smoothstep(bend, _LOW, _HIGH) * _smoothstep(offset, BEND_OFFSET_LOW_M, BEND_OFFSET_HIGH_M)
+    w = _ramp(bend, _LOW, _HIGH) * _ramp(offset, BEND_OFFSET_LOW_M, BEND_OFFSET_HIGH_M)
     delta = (phi_meas - state.twist + np.pi) % (2 * np.pi) - np.pi
-    step = np.clip(w * delta, -_RATE * dt, _RATE * dt)
-    phi = np.clip(state.twist + step, -state.twist_max, state.twist_max)
+    step = np.minimum(np.maximum(w * delta, -_RATE * dt), _RATE * dt)
+    phi = np.minimum(np.maximum(state.twist + step, -state.twist_max), state.twist_max)
     state.twist = phi
     n_used = np.cos(phi)[:, None] * n_ref + np.sin(phi)[:, None] * cross(d1, n_ref)
     Fu, _ = frame(d1, n_used)

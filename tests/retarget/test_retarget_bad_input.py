@@ -110,7 +110,7 @@ def test_node_keeps_running_through_bad_input_and_latches_the_rig():
     with TopicProbe("/pose/raw", msg.Pose) as poses, spin_node(RetargetNode, rig=str(RIG)) as node, \
             TopicPublisher("/skeleton", msg.Skeleton) as pub:
         pub.wait_for_subscribers(1)
-        wait_until(poses.connected, 5.0, message="probe connected")
+        wait_until(lambda: node.pub.subscriber_count >= 1, 10.0, message="probe subscribed to /pose/raw")
         stamp0 = time.time()
         pub.publish(_skeleton(P[0], stamp0))
         pub.publish(_skeleton(np.zeros((20, 3)), stamp0 + 0.01, joint_set="kinect20"))   # unmappable
@@ -149,10 +149,16 @@ def test_retarget_as_a_real_process_publishes_poses_with_source_stamps():
                 "--param", "method=paper"]) as proc, \
             TopicProbe("/pose/raw", msg.Pose) as poses, TopicPublisher("/skeleton", msg.Skeleton) as pub:
         pub.wait_for_subscribers(1, timeout=30.0)
-        wait_until(poses.connected, 30.0, message="probe connected to the retarget process")
+
+        def warmed_up():            # until the process's /pose/raw reaches the probe
+            pub.publish(_skeleton(P[0], 1.0))
+            return poses.received
+        wait_until(warmed_up, 30.0, interval=0.2, message="first pose from the retarget process")
         for k in range(5):
             pub.publish(_skeleton(P[k], 1000.0 + k))
-        got = poses.wait_for(5, timeout=20.0)
+        wait_until(lambda: len([m for m in poses.received if m.stamp >= 1000.0]) >= 5, 20.0,
+                   message="five poses from the retarget process")
+        got = [m for m in poses.received if m.stamp >= 1000.0]
         assert [m.stamp for m in got] == [1000.0 + k for k in range(5)]
         assert all(m.rig == "humanoid" and m.rotations.shape == (19, 4) for m in got)
         assert proc.popen.poll() is None
