@@ -69,6 +69,17 @@ def min_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return R
 
 
+def rotate_min(a: np.ndarray, b: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rows of ``v`` turned by the minimal rotations taking unit ``a`` to unit ``b`` (the same as
+    ``min_rotation(a, b) @ v`` without building the matrices; a ≈ -b turns about a perpendicular)."""
+    w = cross(a, b)
+    c = dot(a, b)
+    denom = 1.0 + c
+    if (denom > 1e-8).all():
+        return c[..., None] * v + cross(w, v) + w * (dot(w, v) / denom)[..., None]
+    return (min_rotation(a, b) @ v[..., None])[..., 0]
+
+
 def frame(primary: np.ndarray, secondary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(N, 3, 3) orthonormal frames with columns (p̂, ŝ⊥, p̂ × ŝ⊥), and a (N,) mask of rows whose
     secondary was (nearly) parallel to the primary (their ŝ⊥ is an arbitrary perpendicular)."""

@@ -25,7 +25,7 @@ from messages.joint_sets import J as NITE
 
 from .plan import (BEND_HIGH_DEG, BEND_LOW_DEG, BEND_OFFSET_HIGH_M, BEND_OFFSET_LOW_M, PELVIS,
                    TWIST_RATE_MAX_DEG_S, Plan)
-from .rotations import cross, dot, frame, min_rotation, unit
+from .rotations import cross, dot, frame, min_rotation, rotate_min, unit
 
 _LOW, _HIGH = np.radians(BEND_LOW_DEG), np.radians(BEND_HIGH_DEG)
 _RATE = np.radians(TWIST_RATE_MAX_DEG_S)
@@ -134,8 +134,8 @@ def solve_absolute(plan: Plan, P: np.ndarray, state: SolverState, dt: float = 1 
     d1, len1 = unit(v1)
     d2, len2 = unit(v2)
     Pref = G[state.lref]
-    r1w = np.einsum("nij,nj->ni", Pref, state.r1)
-    n_ref = np.einsum("nij,nj->ni", min_rotation(r1w, d1) @ Pref, state.n0)
+    r1w = (Pref @ state.r1[:, :, None])[..., 0]
+    n_ref = rotate_min(r1w, d1, (Pref @ state.n0[:, :, None])[..., 0])
     n_meas, sin_b = unit(cross(d1, d2))
     bend = np.arctan2(sin_b, dot(d1, d2))
     phi_meas = np.arctan2(dot(cross(n_ref, n_meas), d1),
@@ -143,7 +143,7 @@ def solve_absolute(plan: Plan, P: np.ndarray, state: SolverState, dt: float = 1 
     folded = state.fold & (np.abs(phi_meas) > 0.5 * np.pi)      # knee bent the other way
     phi_meas = np.where(folded, phi_meas - np.copysign(np.pi, phi_meas), phi_meas)
     # Distance of the middle joint from the line through the outer two.
-    offset = len1 * len2 * sin_b / np.maximum(unit(v1 + v2)[1], 1e-9)
+    offset = len1 * len2 * sin_b / np.maximum(len1 + len2, 1e-9)     # |v1 + v2| ≈ len1 + len2 here
     w = _ramp(bend, _LOW, _HIGH) * _ramp(offset, BEND_OFFSET_LOW_M, BEND_OFFSET_HIGH_M)
     delta = (phi_meas - state.twist + np.pi) % (2 * np.pi) - np.pi
     step = np.minimum(np.maximum(w * delta, -_RATE * dt), _RATE * dt)
