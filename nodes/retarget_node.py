@@ -1,4 +1,12 @@
-"""Retarget node: /skeleton (NiTE-15 joint positions) → /pose/raw (the rig's joint rotations)."""
+"""Retarget node: /skeleton (NiTE-15 joint positions) → /pose/raw (the rig's joint rotations).
+
+Publishes ``/pose/raw`` (``messages.Pose``: local rotations in the rig's joint order, root
+translation in the character frame, the source skeleton's stamp) and ``/rig`` (latched). Per-joint
+flags: ``FLAG_INVALID_INPUT`` (NaN / inf / far / all-zero input), ``FLAG_LOW_CONFIDENCE``,
+``FLAG_PREDICTED`` / ``FLAG_HELD`` (what was done about it), ``FLAG_CONSTRAINED`` (joint limit or
+hand pushed out of the torso), ``FLAG_CONTACT`` (foot planted); the frame's ``flags`` is their
+union. Skeletons of another joint set are dropped and counted (``dropped`` in /diagnostics).
+"""
 
 from __future__ import annotations
 
