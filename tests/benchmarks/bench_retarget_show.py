@@ -49,7 +49,7 @@ def cmu_tables(rig):
     print("12 bones = all NiTE bones but TORSO→L_HIP/R_HIP, the sides of the rigid pelvis triangle whose shape is"
           " the character's own (their constant offset is listed separately).\n")
     print("*absolute* = defaults (joint limits, hand constraint, contact fix with leg IK); *no fix* = the"
-          " same without the contact fix (pure rotation transfer); *paper* = eq. 1-2 without constraints.\n")
+          " same without the contact fix (pure rotation transfer); *paper* = eq. 1-2 without constraints or contact fix; its twist drift = angle between its limb-bone rotations and those of `absolute` without constraints (same directions, so it is pure twist).\n")
     print("| clip | frames | absolute mean (12) | absolute p99 (12) | no fix mean / p99 (12) | absolute mean (14) |"
           " pelvis-triangle sides mean | paper mean (12) | paper p99 (12) | paper twist drift max / at end (deg) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -63,8 +63,9 @@ def cmu_tables(rig):
         ea = bone_direction_errors(rig, res, src)
         _, nres = run(rig, P, st, contact_fix=False)
         en = bone_direction_errors(rig, nres, src)[:, MATCHABLE]
-        _, pres = run(rig, P, st, method="paper", hand_constraint=False, joint_limits=False)
-        _, ares = run(rig, P, st, hand_constraint=False, joint_limits=False)
+        bare = dict(hand_constraint=False, joint_limits=False, contact_fix=False)
+        _, pres = run(rig, P, st, method="paper", **bare)
+        _, ares = run(rig, P, st, **bare)
         ep = bone_direction_errors(rig, pres, src)
         limbs = [d for d in rt.plan.limbs]
         joints = [d["upper"] for d in limbs] + [d["lower"] for d in limbs]

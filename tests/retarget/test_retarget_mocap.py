@@ -67,7 +67,8 @@ def test_absolute_matches_every_bone_direction(rig, clip, absolute):
 def test_paper_matches_directions_too(rig, clip):
     """The paper's method also tracks directions exactly (its flaw is twist, not direction)."""
     c, P = clip
-    rt, res = run(rig, P, c.frame_time, method="paper", hand_constraint=False, joint_limits=False)
+    rt, res = run(rig, P, c.frame_time, method="paper", hand_constraint=False, joint_limits=False,
+                  contact_fix=False)
     err = bone_direction_errors(rig, res, P @ rt.plan.C.T)
     assert err[:, MATCHABLE].mean() <= 1.0
 
