@@ -253,7 +253,8 @@ def test_bvh_import_ccrig_clips(shared_data, tmp_path):
 
 # ------------------------------------------------------------------ bad input
 
-def test_wrong_format_and_empty_files_are_one_line_errors(shared_data, tmp_path):
+def test_wrong_format_and_empty_files_are_one_line_errors(shared_data, tmp_path, capsys):
+    from nodes.cli import main
     ut = sorted((shared_data / "kinect" / "UTKinect").glob("joints_*.txt"))[0]
     cad = cad60_files(shared_data)[0]
     empty = tmp_path / "empty.txt"
@@ -263,13 +264,17 @@ def test_wrong_format_and_empty_files_are_one_line_errors(shared_data, tmp_path)
     cases = [("cad60", ut, "line 1"), ("utkinect", cad, "line 1"), ("msr3d", cad, "line 1"),
              ("cad60", empty, "line 1"), ("bvh", cad, "line"), ("bvh", empty, ""), ("bvh", binary, "line 1"),
              ("msr3d", binary, "line 1")]
-    for fmt, path, where in cases:
-        r = subprocess.run([sys.executable, "-m", "nodes.cli", "bag", "import", fmt, str(path), "-o",
-                            str(tmp_path / "x.mcap")], capture_output=True, text=True, timeout=60)
-        assert r.returncode == 2, (fmt, path, r.stderr)
-        lines = r.stderr.strip().splitlines()
-        assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    for fmt, path, where in cases:   # the CLI's own entry point, in this process
+        code = main(["bag", "import", fmt, str(path), "-o", str(tmp_path / "x.mcap")])
+        err = capsys.readouterr().err
+        assert code == 2, (fmt, path, err)
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and "Traceback" not in err, err
         assert str(path) in lines[0] and where in lines[0], lines[0]
+    # and once as a real process, as a user runs it
+    r = subprocess.run([sys.executable, "-m", "nodes.cli", "bag", "import", "cad60", str(ut), "-o",
+                        str(tmp_path / "x.mcap")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
 
 
 def test_truncated_msr_file_names_the_line(tmp_path, shared_data):
