@@ -82,9 +82,10 @@ def matrices_to_quaternions(R: np.ndarray) -> np.ndarray:
     without its per-call overhead (it is called once per frame in the retarget)."""
     m = np.asarray(R, dtype=np.float64)
     K = (m.reshape(m.shape[:-2] + (9,)) @ _K_FROM_M + _K_CONST).reshape(m.shape[:-2] + (4, 4))
-    best = np.argmax(K.reshape(m.shape[:-2] + (16,))[..., ::5], axis=-1)
-    q = np.take_along_axis(K, best[..., None, None], axis=-2)[..., 0, :]
-    q /= np.sqrt((q * q).sum(axis=-1, keepdims=True))
+    flat = K.reshape(-1, 4, 4)
+    best = np.argmax(flat.reshape(-1, 16)[:, ::5], axis=-1)
+    q = flat[np.arange(len(flat)), best].reshape(m.shape[:-2] + (4,))
+    q /= np.sqrt((q * q) @ np.ones(4))[..., None]
     return q * np.where(q[..., :1] < 0, -1.0, 1.0)
 
 

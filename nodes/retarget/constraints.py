@@ -25,23 +25,24 @@ TORSO_LATERAL, TORSO_DEPTH, TORSO_BOTTOM = 0.75, 0.55, 0.25
 
 
 def _torso_coords(P: np.ndarray, points: np.ndarray, lateral: float, depth: float):
-    """Per point: (inside mask, axis point, lateral axis, depth axis, x, z, semi-axes a, b)."""
-    top, bottom = P[NITE["NECK"]], P[PELVIS]
-    axis_v = top - bottom
-    length = np.linalg.norm(axis_v)
-    axis = axis_v / max(length, 1e-9)
+    """Per point: (inside mask, axis point, lateral axis, depth axis, x, z, (x/a)² + (z/b)²)."""
+    bottom = P[PELVIS]
+    axis = P[NITE["NECK"]] - bottom
+    length = float(np.sqrt(axis @ axis))
+    axis = axis / max(length, 1e-9)
     shoulders = P[NITE["L_SHOULDER"]] - P[NITE["R_SHOULDER"]]
-    ex = shoulders - (shoulders @ axis) * axis
-    half = 0.5 * np.linalg.norm(ex)
-    ex = ex / max(2 * half, 1e-9)
+    ex = shoulders - float(shoulders @ axis) * axis
+    width = float(np.sqrt(ex @ ex))
+    ex = ex / max(width, 1e-9)
     ez = cross(axis, ex)
     rel = points - bottom
     t = rel @ axis
     centre = bottom + t[:, None] * axis
-    x = (points - centre) @ ex
-    z = (points - centre) @ ez
-    a, b = lateral * half, depth * half
-    rho2 = (x / max(a, 1e-9)) ** 2 + (z / max(b, 1e-9)) ** 2
+    x = rel @ ex                     # ex, ez ⟂ axis: the same as measuring from the axis point
+    z = rel @ ez
+    half = 0.5 * width
+    a, b = max(lateral * half, 1e-9), max(depth * half, 1e-9)
+    rho2 = (x / a) ** 2 + (z / b) ** 2
     inside = (t > TORSO_BOTTOM * length) & (t < length) & (rho2 < 1.0 - 1e-9) & (half > 1e-3)
     return inside, centre, ex, ez, x, z, rho2
 
@@ -73,19 +74,35 @@ def push_hands_out_of_torso(P: np.ndarray, lateral: float = TORSO_LATERAL, depth
     return out, inside
 
 
-def apply_joint_limits(L: np.ndarray, limits: list) -> list[int]:
+def limit_table(limits: list) -> tuple:
+    """Stack ``(joint, centre axis, half-angle, rest bone dir)`` limits for :func:`apply_joint_limits`."""
+    if not limits:
+        return (np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)))
+    return (np.array([lim[0] for lim in limits]), np.array([lim[1] for lim in limits]),
+            np.cos(np.array([lim[2] for lim in limits])), np.array([lim[3] for lim in limits]),
+            np.array([lim[2] for lim in limits]))
+
+
+def apply_joint_limits(L: np.ndarray, table: tuple) -> list[int]:
     """Turn local rotations ``L`` (J, 3, 3) back into their cones, in place; returns the joints
-    changed. ``limits``: (joint, centre axis in the parent frame, half-angle rad, rest bone dir)."""
+    changed. ``table`` from :func:`limit_table`: joints, centre axes in the parent frame, cosines
+    of the half-angles, rest bone directions (and the half-angles)."""
+    joints, axes, cos_half, rest_dirs = table[:4]
+    if len(joints) == 0:
+        return []
+    v = (L[joints] @ rest_dirs[:, :, None])[..., 0]
+    c = (v * axes) @ np.ones(3)
+    out = c < cos_half
+    if not out.any():
+        return []
     changed = []
-    for j, axis, half, rest_dir in limits:
-        v = L[j] @ rest_dir
-        c = float(v @ axis)
-        if c >= np.cos(half):
-            continue
-        perp = v - c * axis
-        n = np.linalg.norm(perp)
+    half = table[4]
+    for k in np.flatnonzero(out):
+        j, axis = int(joints[k]), axes[k]
+        perp = v[k] - c[k] * axis
+        n = float(np.sqrt(perp @ perp))
         perp = perp / n if n > 1e-9 else any_perpendicular(axis[None])[0]
-        target = np.cos(half) * axis + np.sin(half) * perp
-        L[j] = min_rotation(v[None], target[None])[0] @ L[j]
+        target = np.cos(half[k]) * axis + np.sin(half[k]) * perp
+        L[j] = min_rotation(v[k][None], target[None])[0] @ L[j]
         changed.append(j)
     return changed

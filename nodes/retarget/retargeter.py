@@ -23,7 +23,7 @@ from nodes.forward_kinematics import joint_positions, matrices_to_quaternions
 from nodes.rig import Rig
 
 from .rotations import min_rotation
-from .constraints import TORSO_DEPTH, TORSO_LATERAL, apply_joint_limits, push_hands_out_of_torso
+from .constraints import TORSO_DEPTH, TORSO_LATERAL, apply_joint_limits, limit_table, push_hands_out_of_torso
 from .foot_contact import FootContact
 from .input_guard import InputGuard
 from .plan import PELVIS, build_plan
@@ -64,6 +64,7 @@ class Retargeter:
             raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
         self.rig, self.method = rig, method
         self.plan = build_plan(rig, camera_up, limits=joint_limits)
+        self._limits = limit_table(self.plan.limits)
         self.up_cam = np.asarray(camera_up, dtype=np.float64) / np.linalg.norm(camera_up)
         self.contact_fix, self.hand_constraint = contact_fix, hand_constraint
         self.floor_height, self.ankle_height = floor_height, ankle_height
@@ -203,7 +204,7 @@ class Retargeter:
             G, _ = solve_paper(plan, Pc, self.state)
         L = np.swapaxes(G[self._parents_safe], -1, -2) @ G
         L[self._is_root] = G[self._is_root]
-        constrained = apply_joint_limits(L, plan.limits) if plan.limits else []
+        constrained = apply_joint_limits(L, self._limits)
         for j in constrained:            # a limited joint turns its whole subtree with it
             p = plan.parents[j]
             delta = G[p] @ L[j] @ G[j].T
