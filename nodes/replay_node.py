@@ -200,9 +200,11 @@ class ReplayNode(Node):
             self._slots.release()
             self.pubs[item.topic].publish(item.message)
             self.published += 1
-            if self._bar is not None and (self.published % 30 == 0):
-                self._bar.n = min(max(item.offset - item.repeat * self._span, 0.0), self._bar.total)
-                self._bar.refresh()
+            if self._bar is not None:
+                pos = min(max(item.offset - item.repeat * self._span, 0.0), self._bar.total)
+                if abs(pos - self._bar.n) >= 0.1 or pos == self._bar.total:
+                    self._bar.n = pos
+                    self._bar.refresh()
         self.diagnostics_extra["replayed"] = self.published
 
     def _on_ack(self, m: msg.Message) -> None:
