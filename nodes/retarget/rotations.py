@@ -80,10 +80,11 @@ def rotate_min(a: np.ndarray, b: np.ndarray, v: np.ndarray) -> np.ndarray:
     return (min_rotation(a, b) @ v[..., None])[..., 0]
 
 
-def frame(primary: np.ndarray, secondary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def frame(primary: np.ndarray, secondary: np.ndarray, primary_is_unit: bool = False
+          ) -> tuple[np.ndarray, np.ndarray]:
     """(N, 3, 3) orthonormal frames with columns (p̂, ŝ⊥, p̂ × ŝ⊥), and a (N,) mask of rows whose
     secondary was (nearly) parallel to the primary (their ŝ⊥ is an arbitrary perpendicular)."""
-    e1, _ = unit(primary)
+    e1 = primary if primary_is_unit else unit(primary)[0]
     s = secondary - dot(secondary, e1)[..., None] * e1
     e2, n = unit(s)
     bad = n < 1e-6

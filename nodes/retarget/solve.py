@@ -54,6 +54,11 @@ class SolverState:
         self.fold = np.array([d["fold"] for d in plan.limbs])
         self.twist_max = np.array([d["twist_max"] for d in plan.limbs])
         self.stages = _swing_stages(plan)
+        # When the first swing stage hangs off the root and chest only, solve_absolute folds it
+        # into the lower limbs' batch (the follower stages before it copy limb rotations only).
+        first = next((st[1] for st in self.stages if st[0] == "swing"), None)
+        self.merge_first_swing = (first if first is not None
+                                  and set(first["parent"].tolist()) <= {plan.root, plan.chest} else None)
 
     def reset(self) -> None:
         self.twist[:] = 0.0
@@ -103,10 +108,14 @@ def _swing_directions(G: np.ndarray, P: np.ndarray, s: dict) -> np.ndarray:
     return unit(q - o)[0]
 
 
-def _follow_and_swing(G: np.ndarray, P: np.ndarray, state: SolverState) -> None:
+def _follow_and_swing(G: np.ndarray, P: np.ndarray, state: SolverState, skip_first_swing: bool = False) -> None:
+    skipping = skip_first_swing
     for kind, *data in state.stages:
         if kind == "follow":
             G[data[0]] = G[data[1]]
+            continue
+        if skipping:
+            skipping = False
             continue
         s = data[0]
         u = _swing_directions(G, P, s)
@@ -150,13 +159,27 @@ def solve_absolute(plan: Plan, P: np.ndarray, state: SolverState, dt: float = 1 
     phi = np.minimum(np.maximum(state.twist + step, -state.twist_max), state.twist_max)
     state.twist = phi
     n_used = np.cos(phi)[:, None] * n_ref + np.sin(phi)[:, None] * cross(d1, n_ref)
-    Fu, _ = frame(d1, n_used)
+    Fu, _ = frame(d1, n_used, primary_is_unit=True)
     Gu = Fu @ state.F0uT
     G[state.lup] = Gu
     # The lower bone swings minimally from where the upper bone carries it: a pure hinge about
     # the bend normal when that normal is the measured one, and no spurious twist when it is not.
-    G[state.llo] = min_rotation(np.einsum("nij,nj->ni", Gu, state.r2), d2) @ Gu
-    _follow_and_swing(G, P, state)
+    lower_from = (Gu @ state.r2[:, :, None])[..., 0]
+    first = state.merge_first_swing
+    if first is None:
+        G[state.llo] = min_rotation(lower_from, d2) @ Gu
+        _follow_and_swing(G, P, state)
+        return G, bend
+    # The first swing stage hangs off the root and chest only: one batched minimal rotation for it
+    # and the lower limbs.
+    n = len(state.llo)
+    Gp = G[first["parent"]]
+    u = _swing_directions(G, P, first)
+    local_dir = (np.swapaxes(Gp, -1, -2) @ u[:, :, None])[..., 0]
+    R = min_rotation(np.concatenate([lower_from, first["r_hat"]]), np.concatenate([d2, local_dir]))
+    G[state.llo] = R[:n] @ Gu
+    G[first["joint"]] = Gp @ R[n:]
+    _follow_and_swing(G, P, state, skip_first_swing=True)
     return G, bend
 
 
