@@ -15,7 +15,9 @@ scenario keeps the replay (stamps shifted to "now" by ``restamp``). Scenarios:
   /mesh`` attached: the demo must keep its rate (30 Hz at the viewer, no gaps in the bag);
 * ``lag 4`` — the demo's default filter, whose output for frame t waits for frame t+4: 133 ms of
   designed delay on top;
-* ``lag 0, replay source`` — the demo as launched (replay node as the source).
+* ``lag 0, replay source`` — the demo as launched (replay node as the source);
+* ``lag 0, 1 frame drawn`` — the viewer stops rendering after one frame: what the render
+  process's CPU use costs the pipeline.
 
 The first 2 s of each run are discarded (start-up). Prints a table; the spread is the range of the
 per-run values over the repeats.
@@ -77,7 +79,8 @@ def launch_file(workdir: Path, source: str) -> Path:
     return path
 
 
-def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str = "live") -> dict:
+def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str = "live",
+             extra: tuple[str, ...] = ()) -> dict:
     env = dict(os.environ, DEPTHPUPPET_GRAPH_DIR=str(workdir / "graph"), PYTHONUNBUFFERED="1")
     (workdir / "graph").mkdir(parents=True, exist_ok=True)
     out = workdir / "frames"
@@ -89,7 +92,7 @@ def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str
                     subprocess.Popen(cli + ["topic", "hz", "/mesh"], env=env, cwd=REPO, text=True,
                                      stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)]
     launch = subprocess.Popen(cli + ["launch", str(launch_file(workdir, source)), f"out:={out}", "loop:=true",
-                                     f"lag:={lag}", "headless:=true"], env=env, cwd=REPO, stdout=subprocess.PIPE,
+                                     f"lag:={lag}", "headless:=true", *extra], env=env, cwd=REPO, stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True)
     receipts = out / "receipts.csv"
     os.environ["DEPTHPUPPET_GRAPH_DIR"] = str(workdir / "graph")
@@ -140,6 +143,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=20.0, help="seconds measured per run")
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--only", default="", help="run only the scenarios whose name contains this")
     args = ap.parse_args()
     import open3d
 
@@ -147,17 +151,20 @@ def main() -> int:
           f"load average {os.getloadavg()[0]:.1f}; Python {platform.python_version()}, open3d {open3d.__version__}")
     print(f"demo graph, 30 Hz, MakeHuman body (13,380 vertices), viewer 640x480 headless; "
           f"{args.repeats} run(s) x {args.duration:.0f} s per scenario\n")
-    scenarios = [("lag 0", 0, False, "live"), ("lag 0 + record + hz", 0, True, "live"),
-                 ("lag 4 (default)", 4, False, "live"), ("lag 0, replay source", 0, False, "replay")]
+    scenarios = [("lag 0", 0, False, "live", ()), ("lag 0 + record + hz", 0, True, "live", ()),
+                 ("lag 4 (default)", 4, False, "live", ()), ("lag 0, replay source", 0, False, "replay", ()),
+                 ("lag 0, 1 frame drawn", 0, False, "live", ("max_frames:=1",))]
     header = (f"{'scenario':<22} {'msgs':>6} {'median ms':>18} {'p99 ms':>18} {'max ms':>8} "
               f"{'/mesh Hz at viewer':>20} {'rendered fps':>13}  attached")
     print(header)
     print("-" * len(header))
-    for name, lag, attach, source in scenarios:
+    for name, lag, attach, source, extra in scenarios:
+        if args.only not in name:
+            continue
         runs = []
         for _ in range(args.repeats):
             with tempfile.TemporaryDirectory(prefix="bench_latency_") as tmp:
-                runs.append(run_demo(args.duration, lag, attach, Path(tmp), source))
+                runs.append(run_demo(args.duration, lag, attach, Path(tmp), source, extra))
         med = [r["median"] for r in runs]
         p99 = [r["p99"] for r in runs]
         rate = [r["rate"] for r in runs]
