@@ -36,6 +36,10 @@ def _at(store: OrderedDict, stamp: float):
     return store.get(stamp) or (next(reversed(store.values())) if store else None)
 
 
+RENDER_HINT = ("\n  headless rendering needs EGL and Mesa's software OpenGL: "
+               "apt-get install libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri")
+
+
 def display_available() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
@@ -199,7 +203,7 @@ class ViewerNode(Node):
     def _on_worker(self, reply: tuple) -> None:
         kind, info = reply
         if kind == "error":
-            self.log.error("renderer: %s", info)
+            self.log.error("renderer: %s%s", info, "" if self.renderer_ready else RENDER_HINT)
             self.shutdown(1)
         elif kind == "ready":
             self.log.info("renderer ready: %s", info)

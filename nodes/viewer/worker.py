@@ -170,6 +170,9 @@ class RenderWorker:
                 self.closed_info = reply[1]
                 self.closed.set()
             self._on_reply(reply)
+        if not self.closed.is_set():  # it died without a word (a crash in the GL driver, a kill)
+            self.process.join(timeout=2.0)
+            self._on_reply(("error", f"the render process exited unexpectedly (exit code {self.process.exitcode})"))
         self.closed.set()
 
     def _send(self) -> None:

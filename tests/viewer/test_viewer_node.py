@@ -147,3 +147,14 @@ def test_every_n_and_max_frames_then_exit(tmp_path, body):
     assert viewer.exit_code == 0
     assert [r["seq"] for r in read_index(out)] == [1, 4]  # every third message, two of them
     assert not (out / "viewer.gif").exists()
+
+
+def test_a_dead_renderer_stops_the_node_with_an_error(tmp_path):
+    import os
+    import signal
+
+    with spin_node(ViewerNode, headless="true", output_dir=str(tmp_path), width=160, height=120) as viewer:
+        wait_until(lambda: viewer.renderer_ready, 60, message="renderer ready")
+        os.kill(viewer.worker.process.pid, signal.SIGKILL)
+        wait_until(lambda: viewer.stopping, 10, message="viewer stops")
+        assert viewer.exit_code == 1  # (leaving spin_node asks for a shutdown with status 0)
