@@ -57,22 +57,64 @@ def _path_matrix(parents: tuple[int, ...]) -> np.ndarray:
     return A
 
 
-def joint_positions(parents, rest_positions, global_rotations: np.ndarray, root_translation=None) -> np.ndarray:
-    """(..., J, 3) joint positions from (..., J, 3, 3) *global* rotations (module conventions):
-    each bone's rest offset turned by its parent's rotation, summed along the path from the root
-    (one matrix product; no loop over the tree)."""
-    parents_t = tuple(int(p) for p in parents)
+class Kinematics:
+    """A rig's tree, prepared once: parents, bone offsets, tree levels, path matrix. The module's
+    functions build (and cache) one per rig; hot loops may hold one and call its methods."""
+
+    def __init__(self, parents, rest_positions):
+        self.parents = tuple(int(p) for p in parents)
+        self.rest = np.array(rest_positions, dtype=np.float64)
+        n = len(self.parents)
+        if self.rest.shape != (n, 3):
+            raise ValueError(f"expected {n} rest positions, got {self.rest.shape}")
+        self.parent_arr = np.asarray(self.parents)
+        self.safe = np.maximum(self.parent_arr, 0)
+        self.offsets = (self.rest - self.rest[self.safe])[:, :, None]
+        self.base = self.rest[int(np.flatnonzero(self.parent_arr < 0)[0])]
+        self.path = _path_matrix(self.parents)
+        self.levels = [(lv, self.parent_arr[lv]) for lv in _levels(self.parents)]
+
+    def positions(self, global_rotations: np.ndarray, root_translation=None) -> np.ndarray:
+        """(..., J, 3) joint positions from (..., J, 3, 3) *global* rotations: each bone's rest
+        offset turned by its parent's rotation, summed along the path from the root (one matrix
+        product; no loop over the tree)."""
+        rel = (global_rotations[..., self.safe, :, :] @ self.offsets)[..., 0]      # (..., J, 3)
+        pos = self.base + self.path @ rel
+        if root_translation is not None:
+            pos = pos + np.asarray(root_translation, dtype=np.float64)[..., None, :]
+        return pos
+
+    def global_rotations(self, local: np.ndarray) -> np.ndarray:
+        """(..., J, 3, 3) global rotations from local ones, composed level by level."""
+        g_rot = np.empty(local.shape)
+        for level, par in self.levels:
+            if par[0] < 0:                                        # the root level
+                g_rot[..., level, :, :] = local[..., level, :, :]
+            else:
+                g_rot[..., level, :, :] = g_rot[..., par, :, :] @ local[..., level, :, :]
+        return g_rot
+
+
+_KINEMATICS: dict = {}
+
+
+def kinematics(parents, rest_positions) -> Kinematics:
+    """The (cached) :class:`Kinematics` of a rig."""
+    parents_a = np.asarray(parents)
     rest = np.asarray(rest_positions, dtype=np.float64)
-    parent_arr = np.asarray(parents_t)
-    safe = np.maximum(parent_arr, 0)
-    offsets = rest - rest[safe]
-    rel = (global_rotations[..., safe, :, :] @ offsets[:, :, None])[..., 0]      # (..., J, 3)
-    root = parent_arr < 0
-    base = rest[np.flatnonzero(root)[0]]
-    pos = base + _path_matrix(parents_t) @ rel
-    if root_translation is not None:
-        pos = pos + np.asarray(root_translation, dtype=np.float64)[..., None, :]
-    return pos
+    key = (parents_a.tobytes(), parents_a.dtype.str, rest.tobytes())
+    kin = _KINEMATICS.get(key)
+    if kin is None:
+        if len(_KINEMATICS) > 64:
+            _KINEMATICS.clear()
+        kin = _KINEMATICS[key] = Kinematics(parents_a.tolist(), rest)
+    return kin
+
+
+def joint_positions(parents, rest_positions, global_rotations: np.ndarray, root_translation=None) -> np.ndarray:
+    """(..., J, 3) joint positions from (..., J, 3, 3) *global* rotations (see
+    :meth:`Kinematics.positions`)."""
+    return kinematics(parents, rest_positions).positions(global_rotations, root_translation)
 
 
 def matrices_to_quaternions(R: np.ndarray) -> np.ndarray:
@@ -127,23 +169,14 @@ def global_rotations_positions(parents, rest_positions, rotations_wxyz=None, roo
     Give the local rotations either as quaternions ``rotations_wxyz`` (..., J, 4) or as matrices
     ``local_matrices`` (..., J, 3, 3). ``root_translation`` is (..., 3) or None (zero).
     """
-    parents_t = tuple(int(p) for p in parents)
-    rest = np.asarray(rest_positions, dtype=np.float64)
+    kin = kinematics(parents, rest_positions)
     local = (quaternions_to_matrices(rotations_wxyz) if local_matrices is None
              else np.asarray(local_matrices, dtype=np.float64))
-    batch = local.shape[:-3]
-    n = len(parents_t)
-    if local.shape[-3] != n or rest.shape != (n, 3):
-        raise ValueError(f"expected {n} joints, got rotations {local.shape} and rest {rest.shape}")
-    parent_arr = np.asarray(parents_t)
-    g_rot = np.empty(batch + (n, 3, 3))
-    for level in _levels(parents_t):
-        par = parent_arr[level]
-        if par[0] < 0:                                        # the root level
-            g_rot[..., level, :, :] = local[..., level, :, :]
-        else:
-            g_rot[..., level, :, :] = g_rot[..., par, :, :] @ local[..., level, :, :]
-    g_pos = joint_positions(parents_t, rest, g_rot, root_translation)
+    n = len(kin.parents)
+    if local.shape[-3] != n:
+        raise ValueError(f"expected {n} joints, got rotations {local.shape}")
+    g_rot = kin.global_rotations(local)
+    g_pos = kin.positions(g_rot, root_translation)
     return g_rot, g_pos
 
 

@@ -19,7 +19,7 @@ import numpy as np
 
 import messages as msg
 from messages.joint_sets import J as NITE
-from nodes.forward_kinematics import joint_positions, matrices_to_quaternions
+from nodes.forward_kinematics import Kinematics, matrices_to_quaternions
 from nodes.rig import Rig
 
 from .rotations import min_rotation
@@ -65,6 +65,7 @@ class Retargeter:
         self.rig, self.method = rig, method
         self.plan = build_plan(rig, camera_up, limits=joint_limits)
         self._limits = limit_table(self.plan.limits)
+        self._kin = Kinematics(rig.parents, rig.rest_positions)
         self.up_cam = np.asarray(camera_up, dtype=np.float64) / np.linalg.norm(camera_up)
         self.contact_fix, self.hand_constraint = contact_fix, hand_constraint
         self.floor_height, self.ankle_height = floor_height, ankle_height
@@ -210,7 +211,7 @@ class Retargeter:
             delta = G[p] @ L[j] @ G[j].T
             sub = self._subtree[j]
             G[sub] = delta @ G[sub]
-        pos = joint_positions(plan.parents, self.rig.rest_positions, G)
+        pos = self._kin.positions(G)
         return L, G, pos, constrained
 
     def _landmarks(self, G: np.ndarray, pos: np.ndarray) -> np.ndarray:
