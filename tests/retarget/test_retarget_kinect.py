@@ -38,8 +38,8 @@ def test_real_kinect_takes(rig, shared_data, name):
     assert counts["flips"] == 0, counts
     lm = np.array([landmark_positions(rig, r.global_rotations, r.positions) for r in res])
     inside_char = np.array([hands_inside_torso(p) for p in lm]).any(axis=1)
-    # One frame of UTKinect s05_e02 stays inside: pushing the hand out would overextend the elbow
-    # past its limit cone, and the limit wins.
+    # At most one frame may stay inside: where pushing the hand out would overextend the elbow
+    # past its limit cone, the limit wins (seen once on UTKinect s05_e02 during development).
     assert inside_char.sum() <= 1
     # Hands inside the torso were flagged as constrained.
     for r in np.flatnonzero([r.hands_pushed.any() for r in res]):
