@@ -5,7 +5,9 @@ With a display it opens a window; without one (or ``headless: true``) it renders
 (Open3D/Filament on EGL) and writes PNG frames, ``frames.jsonl`` and ``viewer.gif`` into
 ``output_dir``. It keeps up by drawing only the newest frame: /mesh is subscribed with the
 "latest" policy and rendering happens in a child process (see :mod:`nodes.viewer.worker`), so
-the node's loop only receives and measures.
+the node's loop only receives and measures. On Mesa's software renderer (llvmpipe, 2 cores) a
+640×480 frame takes 20–60 ms, so headless it draws every second or third frame of a 30 Hz stream;
+``viewer.gif`` keeps the first 300 drawn frames at up to 15 per second.
 """
 
 from __future__ import annotations
