@@ -77,7 +77,11 @@ def _cmd_keys(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: verbs of the runtime itself: a command line starting with one of these needs no verb modules
+CORE_COMMANDS = {"launch", "run", "topic", "node", "keys"}
+
+
+def build_parser(with_verbs: bool = True) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="depthpuppet", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -125,7 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("file")
     k.set_defaults(func=_cmd_keys)
 
-    for name in VERB_MODULES:
+    for name in VERB_MODULES if with_verbs else ():
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as e:
@@ -144,7 +148,9 @@ def _print_types() -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
+    # every node process starts through here: skip importing the bag/rig/oni verbs it won't use
+    parser = build_parser(with_verbs=not (argv and argv[0] in CORE_COMMANDS))
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

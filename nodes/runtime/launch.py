@@ -48,6 +48,11 @@ from .errors import UserError
 from .paths import REPO_ROOT
 from .registry import load_node_class
 
+#: Each node is a process on a machine with few cores: BLAS/OpenMP thread pools per node only
+#: fight each other (LBS went from 0.2 ms to 8 ms p95 with OpenBLAS's default threads on 2 cores).
+#: A value already in the environment wins.
+THREAD_LIMITS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
 NODE_KEYS = {"name", "node", "params", "remap", "respawn", "required", "respawn_delay"}
 FILE_KEYS = {"args", "nodes", "include"}
 _SUBST = re.compile(r"\$\((arg|env|dirname)(?:\s+([^)\s]+))?(?:\s+([^)]*))?\)")
@@ -315,7 +320,7 @@ class Launcher:
                "--params-json", json.dumps(s.params)]
         for a, b in s.remap.items():
             cmd += ["--remap", f"{a}:={b}"]
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        env = dict(THREAD_LIMITS, **os.environ, PYTHONUNBUFFERED="1")
         p.popen = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                    env=env, preexec_fn=_child_setup, bufsize=1, text=True, errors="replace")
         p.started_at = time.monotonic()

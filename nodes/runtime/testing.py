@@ -107,6 +107,12 @@ class TopicProbe:
     def connected(self) -> bool:
         return bool(self.node.sub.endpoints)
 
+    def wait_connected(self, publishers: int = 1, timeout: float = 10.0) -> None:
+        """Wait until the probe has found ``publishers`` publishers of its topic (a publisher that
+        starts later is found by discovery within ~50 ms; this waits for that)."""
+        wait_until(lambda: len(self.node.sub.endpoints) >= publishers, timeout,
+                   message=f"{self.node.topic}: {publishers} publisher(s) found")
+
     def wait_for(self, n: int, timeout: float = 10.0) -> list:
         deadline = time.monotonic() + timeout
         with self.node.cond:
