@@ -120,6 +120,8 @@ def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str
             if topic in STAGES and "latency_ms" in st:
                 stages[topic] = (st["latency_ms"]["median"], st["hop_ms"]["median"])
     probe.__exit__(None, None, None)
+    if not receipts.exists() or receipts.stat().st_size < 40:
+        raise SystemExit(f"the demo graph delivered no /mesh to the viewer; its output:\n{log[-3000:]}")
     data = np.loadtxt(receipts, delimiter=",", skiprows=1, ndmin=2)
     data = data[data[:, 2] >= data[0, 2] + WARMUP_S]
     latency = data[:, 3]
