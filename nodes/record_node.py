@@ -19,23 +19,6 @@ def default_output() -> str:
     return time.strftime("take-%Y%m%d-%H%M%S.mcap")
 
 
-def _count_per_topic(sub) -> None:
-    """Make a '*' subscription tell repeats by (topic, publisher, seq), not (publisher, seq).
-
-    Sequence numbers count per topic, so on a subscription to every topic the runtime's check
-    ("seq not above the last one from this publisher: a latched re-send") drops every topic of a
-    node but the first. Until the runtime keys it by topic, the recorder keys it itself.
-    """
-    per_topic: dict[bytes, dict[int, int]] = {}
-    account = sub._account
-
-    def by_topic(frames) -> bool:
-        sub.last_seq = per_topic.setdefault(bytes(frames[0].buffer if hasattr(frames[0], "buffer") else frames[0]), {})
-        return account(frames)
-
-    sub._account = by_topic
-
-
 class RecordNode(Node):
     """Record topics to an MCAP bag (all topics, or the listed ones)."""
 
@@ -62,8 +45,7 @@ class RecordNode(Node):
             for topic in p.topics:
                 self.subscribe(topic, None, self.on_frames, queue=p.queue, raw=True)
         else:
-            sub = self.subscribe("*", None, self.on_frames, queue=p.queue, raw=True)
-            _count_per_topic(sub)
+            self.subscribe("*", None, self.on_frames, queue=p.queue, raw=True)
         if p.chunk_seconds:
             self.timer(p.chunk_seconds, self.recorder.flush)
         self.timer(1.0, self._update_diagnostics)

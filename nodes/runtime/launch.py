@@ -320,7 +320,7 @@ class Launcher:
                "--params-json", json.dumps(s.params)]
         for a, b in s.remap.items():
             cmd += ["--remap", f"{a}:={b}"]
-        env = dict(THREAD_LIMITS, **os.environ, PYTHONUNBUFFERED="1")
+        env = {**THREAD_LIMITS, **os.environ, "PYTHONUNBUFFERED": "1"}
         p.popen = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                    env=env, preexec_fn=_child_setup, bufsize=1, text=True, errors="replace")
         p.started_at = time.monotonic()

@@ -367,7 +367,7 @@ class Node:
             s.monitor.close(0)
             s.sock.close(0)
         for s in self._pub_sockets:
-            s.close(0)
+            s.close(linger=300)  # let the last messages (a talker's final ones) leave
         for ep in self._endpoints.values():
             if ep.startswith("ipc://"):
                 try:

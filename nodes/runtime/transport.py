@@ -232,7 +232,7 @@ class Subscription:
         self.raw = raw
         self.policy = "latest" if queue == "latest" else "reliable"
         self.stats = Stats()
-        self.last_seq: dict[int, int] = {}
+        self.last_seq: dict = {}  # publisher (or (topic, publisher) for "*") -> last seq
         self.endpoints: set[str] = set()
         self.last_reject = ""
         self.monitor: zmq.Socket | None = None
@@ -282,12 +282,14 @@ class Subscription:
         except DecodeError as e:
             self.reject(str(e))
             return False
-        last = self.last_seq.get(publisher)
+        # sequence numbers count per topic: a subscription to every topic keys them by both
+        key = publisher if self.topic != "*" else (bytes(frames[0]), publisher)
+        last = self.last_seq.get(key)
         if last is not None:
             if seq <= last:
                 return False
             self.stats.missed += seq - last - 1
-        self.last_seq[publisher] = seq
+        self.last_seq[key] = seq
         now = time.time()
         st = self.stats
         st.count += 1
