@@ -5,16 +5,25 @@
 # /skeleton comes from NiTE2 when it is installed (NITE2_REDIST64 set, see the README).
 args:
   rig: {default: rigs/makehuman/rig.yaml, description: "character rig"}
+  lag: {default: 4, description: "filter delay in frames (4 = 133 ms at 30 Hz)"}
   uri: {default: "", description: "OpenNI2 device URI, 'dummy', or an .oni file ('' = any device)"}
 nodes:
   - name: sensor
     node: sensor_openni2
     params: {uri: $(arg uri)}           # reconnects to an unplugged device by itself
+  # wrong frames are easiest to see in positions: reject and smooth them before retarget
+  # (measured better than filtering /pose: tests/benchmarks/bench_filter.py)
+  - name: clean
+    node: filter
+    params: {input: skeleton, lag: $(arg lag)}
   - name: retarget
     node: retarget
     params: {rig: $(arg rig)}
+    remap: {/skeleton: /skeleton/filtered}
+  # /pose/raw -> /pose: a last check on rotations (invalid or outlying poses), no added delay
   - name: filter
     node: filter
+    params: {lag: 0, smooth: false}
   - name: skin
     node: skin
     params: {rig: $(arg rig)}

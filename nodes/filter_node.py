@@ -60,6 +60,9 @@ class FilterNode(Node):
                   description="nominal input rate in Hz for gap detection (0: estimate from stamps)"),
         Parameter("max_gap", int, 10, range=(0, 1000),
                   description="missing frames filled by prediction; a longer gap restarts the filter"),
+        Parameter("idle_flush", float, 0.5, range=(0.0, 3600.0),
+                  description="after this long without input (s), emit the frames held back by the lag "
+                              "(the end of a take is not lost); 0 = never"),
     ]
 
     def setup(self) -> None:
@@ -80,6 +83,9 @@ class FilterNode(Node):
             self.pub = self.publisher("/skeleton/filtered", msg.Skeleton)
             self.subscribe("/skeleton", msg.Skeleton, self.on_skeleton, queue=100)
         self.diagnostics_extra["filter"] = {"frames": 0}
+        self._last_input = time.monotonic()
+        if p.idle_flush > 0:
+            self.timer(min(0.1, p.idle_flush), self._flush_when_idle)
         self.log.info("filtering %s: window %d, lag %d (%.0f ms at 30 Hz), delta %g",
                       p.input, p.window, p.lag if p.smooth else 0, (p.lag if p.smooth else 0) * 1000 / 30, p.delta)
 
@@ -116,6 +122,7 @@ class FilterNode(Node):
     # ------------------------------------------------------------------ shared path
     def _handle(self, m, step) -> None:
         t0 = time.perf_counter()
+        self._last_input = time.monotonic()
         d = self.clock.observe(m.stamp, m.seq, m.publisher)
         if d.action == "drop":
             self._drop(d.reason)
@@ -163,6 +170,14 @@ class FilterNode(Node):
         self.diagnostics_extra["filter"] = {
             **self.counts, "dropped": dict(self.dropped),
             "compute_ms_median": float(np.median(self._compute[:max(n, 1)]) * 1e3)}
+
+    def _flush_when_idle(self) -> None:
+        if (self.filter is not None and self.filter.pending
+                and time.monotonic() - self._last_input > self.params.idle_flush):
+            self.counts["idle_flushes"] += 1
+            self._flush()
+            self.filter.reset()  # whatever comes next is a new stream
+            self.clock.reset()
 
     def _flush(self) -> None:
         if self.filter is not None:

@@ -28,6 +28,7 @@ def test_replay_launch_fast_mode_records_every_frame(shared_data, repo_root, tmp
     assert info.closed and info.gaps == 0, proc.output
     topics = info.topics
     assert topics["/skeleton"].count == n and topics["/pose/raw"].count == n, {t: v.count for t, v in topics.items()}
-    # the filter holds back its last `lag` frames at the end of the stream; everything it sent is there
-    assert n - 8 <= topics["/pose"].count <= n and topics["/mesh"].count == topics["/pose"].count
+    # the filters emit the frames their lag held back once the stream goes quiet: nothing is lost
+    assert topics["/skeleton/filtered"].count == n and topics["/pose"].count == n and topics["/mesh"].count == n, \
+        {t: v.count for t, v in topics.items()}
     assert topics["/mesh/topology"].latched and topics["/mesh/topology"].count == 1
