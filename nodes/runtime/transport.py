@@ -43,7 +43,7 @@ from .errors import UserError
 
 POLICIES = ("reliable", "latest")
 # plain ints: pyzmq's enum constants cost a conversion on every call in the hot path
-_EVENTS, _POLLIN, _SNDMORE = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.SNDMORE)
+_EVENTS, _POLLIN, _SNDMORE, _NOBLOCK = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.SNDMORE), int(zmq.NOBLOCK)
 
 
 def _env_int(name: str, default: int) -> int:
@@ -263,9 +263,13 @@ class Subscription:
         """Read what has arrived (the newest only, for "latest"); return what to deliver."""
         if self.policy == "latest":
             max_messages = 4 * LATEST_QUEUE
-        batch = []
         sock = self.sock
-        # ask EVENTS rather than catch zmq.Again: an exception per wake-up costs more than the read
+        # called when the poller said readable; after the first read ask EVENTS rather than catch
+        # zmq.Again (an exception per wake-up costs more than the read)
+        try:
+            batch = [sock.recv_multipart(_NOBLOCK, copy=False)]
+        except zmq.Again:
+            return []
         while len(batch) < max_messages and sock.getsockopt(_EVENTS) & _POLLIN:
             batch.append(sock.recv_multipart(copy=False))
         if self.policy == "latest" and len(batch) > 1:
