@@ -7,13 +7,19 @@ channels are Euler angles in degrees applied *intrinsically in the listed order*
 Yrotation Xrotation`` means ``R = Rz · Ry · Rx``); a joint's global transform is
 ``G_parent · T(offset + position channels) · R``.
 
-The CMU clips come in two naming styles, both handled by :func:`bvh_positions_nite15`:
+The clips come in three naming styles, all handled by :func:`bvh_positions_nite15`
+(:func:`rig_style` tells them apart by their joint names):
 
-* the older ASF style (subject 131): ``LeftShoulder`` is the upper arm, ``LeftHip`` the thigh;
-* the standard style (08_09, 09_01): ``LeftArm``, ``LeftForeArm``, ``LeftUpLeg``, ``LeftLeg`` …
+* the older CMU ASF style (subject 131): ``LeftShoulder`` is the upper arm, ``LeftHip`` the thigh;
+* the standard CMU style (08_09, 09_01): ``LeftArm``, ``LeftForeArm``, ``LeftUpLeg``, ``LeftLeg`` …
+* CMU motion retargeted to the 100-joint CC game rig (``CC_Base_L_Upperarm``, ``CC_Base_L_Thigh``
+  …, root ``RL_BoneRoot`` or ``CC_Base_Hip``; ``cmu_ccrig/`` in the shared data).
 
-CMU units are inches / 0.45 ("× 0.05644 = metres"); the BVH frame is +y up with the performer
-facing +z in the reference pose and their left along +x.
+Units are not written in a BVH file, so :func:`detect_unit_m` infers them from the body's size:
+CMU units are inches / 0.45 ("× 0.05644 = metres"), the CC rig is in centimetres. In every style
+the BVH frame is +y up; CMU's performer faces +z in the reference pose with their left along +x.
+The camera placement below uses only the hips and the vertical, so it does not depend on which way
+a clip starts.
 
 Camera placement (documented because tests and the bag importer rely on it): the clip is turned
 about the vertical so that, at its first performance frame, the performer faces the sensor, then
@@ -38,6 +44,12 @@ from nodes.runtime.errors import UserError
 
 #: CMU database length unit in metres ("× 0.05644 = metres").
 CMU_UNIT_M = 0.05644
+#: Length units a BVH file may be written in (metres per file unit), for :func:`detect_unit_m`.
+CANDIDATE_UNITS_M = {"m": 1.0, "CMU (in/0.45)": CMU_UNIT_M, "in": 0.0254, "cm": 0.01, "mm": 0.001}
+#: Adult leg, hip joint to ankle (m): thigh + shin of the CMU subjects measure 0.79-0.86 m, the CC
+#: rig's 0.975 m; a unit is accepted when it puts the leg within LEG_RANGE_M.
+LEG_TYPICAL_M = 0.85
+LEG_RANGE_M = (0.55, 1.25)
 #: Where the performer stands, in the camera frame (metres).
 PERFORMER_DISTANCE_M = 2.5
 SENSOR_HEIGHT_M = 1.0
@@ -76,8 +88,10 @@ class BvhClip:
         return self.joint_names.index(name)
 
 
-def read_bvh(path: str | Path, unit_m: float = CMU_UNIT_M) -> BvhClip:
-    """Parse a BVH file. Raises :class:`UserError` naming the file and line on malformed input."""
+def read_bvh(path: str | Path, unit_m: float | None = None) -> BvhClip:
+    """Parse a BVH file. Raises :class:`UserError` naming the file and line on malformed input.
+
+    ``unit_m`` (metres per file unit) is inferred by :func:`detect_unit_m` unless given."""
     path = Path(path)
     try:
         text = path.read_text()
@@ -189,11 +203,15 @@ def read_bvh(path: str | Path, unit_m: float = CMU_UNIT_M) -> BvhClip:
         frames = np.array(values, dtype=np.float64).reshape(n_frames, n_channels)
     except ValueError:
         raise UserError(f"{path}: MOTION: non-numeric value in frame data") from None
+    offsets_arr = np.array(offsets, dtype=np.float64)
+    parents_arr = np.array(parents, dtype=np.int64)
+    if unit_m is None:
+        unit_m = detect_unit_m(path, tuple(names), parents_arr, offsets_arr)
     return BvhClip(
         path=path,
         joint_names=tuple(names),
-        parents=np.array(parents, dtype=np.int64),
-        offsets=np.array(offsets, dtype=np.float64),
+        parents=parents_arr,
+        offsets=offsets_arr,
         channels=tuple(channels),
         channel_index=tuple(slice(int(starts[j]), int(starts[j + 1])) for j in range(len(names))),
         end_sites=end_sites,
@@ -250,9 +268,12 @@ def end_site_positions(clip: BvhClip, joint: int) -> np.ndarray:
     return g_pos[:, joint] + g_rot[:, joint] @ clip.end_sites[joint]
 
 
-#: CMU naming styles: NiTE joint -> BVH joint (HEAD is the middle of Head and its End Site,
-#: TORSO the middle of NECK and the hip centre).
-_CMU_STYLES: dict[str, dict[str, str]] = {
+#: Naming styles: NiTE joint -> BVH joint whose position is that NiTE joint. What a Kinect/NiTE
+#: sensor reports: SHOULDER at the head of the upper arm, HAND at the wrist, HIP at the hip joint,
+#: FOOT at the ankle. Derived in :func:`_nite15_file_frame`: HEAD at the centre of the head (CMU:
+#: the middle of Head and its End Site, the top of the head; CC rig: see ``_CC_EYES``), TORSO the
+#: middle of NECK and the hip centre (as in real NiTE data), and the CC rig's NECK.
+_RIG_STYLES: dict[str, dict[str, str]] = {
     "asf": {
         "NECK": "Neck", "HEAD": "Head",
         "L_SHOULDER": "LeftShoulder", "L_ELBOW": "LeftElbow", "L_HAND": "LeftWrist",
@@ -267,18 +288,70 @@ _CMU_STYLES: dict[str, dict[str, str]] = {
         "L_HIP": "LeftUpLeg", "L_KNEE": "LeftLeg", "L_FOOT": "LeftFoot",
         "R_HIP": "RightUpLeg", "R_KNEE": "RightLeg", "R_FOOT": "RightFoot",
     },
+    # The CC rig's neck chain starts 6 cm above the shoulders (CC_Base_NeckTwist01), so NECK is
+    # built as NiTE builds it, the middle of the two shoulders (CAD-60's NiTE NECK is exactly that).
+    "ccrig": {
+        "HEAD": "CC_Base_Head",
+        "L_SHOULDER": "CC_Base_L_Upperarm", "L_ELBOW": "CC_Base_L_Forearm", "L_HAND": "CC_Base_L_Hand",
+        "R_SHOULDER": "CC_Base_R_Upperarm", "R_ELBOW": "CC_Base_R_Forearm", "R_HAND": "CC_Base_R_Hand",
+        "L_HIP": "CC_Base_L_Thigh", "L_KNEE": "CC_Base_L_Calf", "L_FOOT": "CC_Base_L_Foot",
+        "R_HIP": "CC_Base_R_Thigh", "R_KNEE": "CC_Base_R_Calf", "R_FOOT": "CC_Base_R_Foot",
+    },
 }
+#: The CC rig's CC_Base_Head sits at the skull base and has no End Site. Its own +y runs up the
+#: head and +z forward (the eyes are at y = z = 8.2 cm in its frame), so HEAD is put on that axis
+#: at the height of the eyes: the middle of the skull, 8 cm above the skull base.
+_CC_EYES = ("CC_Base_L_Eye", "CC_Base_R_Eye")
+_STYLE_NEEDS = {"asf": (), "standard": (), "ccrig": _CC_EYES}
+#: Detection order: the most specific names first.
+_STYLE_ORDER = ("ccrig", "standard", "asf")
+
+
+def rig_style(joint_names: tuple[str, ...]) -> str | None:
+    """Which of :data:`_RIG_STYLES` a skeleton's joint names follow, or None."""
+    names = set(joint_names)
+    for style in _STYLE_ORDER:
+        if names.issuperset(_RIG_STYLES[style].values()) and names.issuperset(_STYLE_NEEDS[style]):
+            return style
+    return None
+
+
+def detect_unit_m(path: Path, joint_names: tuple[str, ...], parents: np.ndarray, offsets: np.ndarray) -> float:
+    """Metres per file unit, from the size of the body: the unit of :data:`CANDIDATE_UNITS_M` that
+    makes the legs (sum of the bone offsets from the hip joint down to the ankle, mean of both
+    sides; rigid in BVH) closest to an adult's. A rig whose names are not known gets the CMU unit
+    (the joint mapping then names what it expected)."""
+    style = rig_style(joint_names)
+    if style is None:
+        return CMU_UNIT_M
+    names = _RIG_STYLES[style]
+    legs = []
+    for side in ("L_", "R_"):
+        hip, j = joint_names.index(names[side + "HIP"]), joint_names.index(names[side + "FOOT"])
+        length = 0.0
+        while j != hip and j >= 0:
+            length += float(np.linalg.norm(offsets[j]))
+            j = int(parents[j])
+        if j == hip:
+            legs.append(length)
+    leg = float(np.mean(legs)) if legs else 0.0
+    lo, hi = LEG_RANGE_M
+    fits = {name: u for name, u in CANDIDATE_UNITS_M.items() if lo <= leg * u <= hi}
+    if not fits:
+        raise UserError(f"{path}: OFFSET: the legs (hip to ankle) measure {leg:.4g} file units; expected an "
+                        f"adult's {lo}-{hi} m in one of {', '.join(CANDIDATE_UNITS_M)}")
+    return min(fits.values(), key=lambda u: abs(np.log(leg * u / LEG_TYPICAL_M)))
 
 
 def cmu_joint_map(clip: BvhClip) -> dict[str, int]:
-    """NiTE joint name -> BVH joint index, for whichever CMU naming style the clip uses."""
-    for style in ("standard", "asf"):
-        mapping = _CMU_STYLES[style]
-        if all(name in clip.joint_names for name in mapping.values()):
-            return {nite: clip.index(bvh) for nite, bvh in mapping.items()}
-    need = sorted(set(_CMU_STYLES["standard"].values()))
-    raise UserError(f"{clip.path}: joints: expected CMU joint names (e.g. {', '.join(need[:6])} …), "
-                    f"got {', '.join(clip.joint_names[:8])} …")
+    """NiTE joint name -> BVH joint index of the joints read as they are, for the clip's style."""
+    style = rig_style(clip.joint_names)
+    if style is None:
+        need = sorted(set(_RIG_STYLES["standard"].values()))
+        cc = sorted(set(_RIG_STYLES["ccrig"].values()))
+        raise UserError(f"{clip.path}: joints: expected CMU joint names (e.g. {', '.join(need[:6])} …) or the "
+                        f"CC rig's ({', '.join(cc[:3])} …), got {', '.join(clip.joint_names[:8])} …")
+    return {nite: clip.index(bvh) for nite, bvh in _RIG_STYLES[style].items()}
 
 
 def performance_start(clip: BvhClip) -> int:
@@ -295,13 +368,19 @@ def performance_start(clip: BvhClip) -> int:
 
 def _nite15_file_frame(clip: BvhClip) -> np.ndarray:
     """(T, 15, 3) NiTE-15 positions in file units and file frame (all frames)."""
-    _, pos = bvh_forward_kinematics(clip)
+    g_rot, pos = bvh_forward_kinematics(clip)
     idx = cmu_joint_map(clip)
     out = np.empty((clip.n_frames, len(NITE15_JOINTS), 3))
     for name, j in idx.items():
         out[:, NITE[name]] = pos[:, j]
     head = idx["HEAD"]
-    if head in clip.end_sites:
+    if "NECK" not in idx:
+        out[:, NITE["NECK"]] = 0.5 * (out[:, NITE["L_SHOULDER"]] + out[:, NITE["R_SHOULDER"]])
+    if rig_style(clip.joint_names) == "ccrig":
+        eyes = 0.5 * sum(pos[:, clip.index(eye)] for eye in _CC_EYES)
+        eye_height = (g_rot[0, head].T @ (eyes[0] - pos[0, head]))[1]   # rigid: any frame
+        out[:, NITE["HEAD"]] = pos[:, head] + g_rot[:, head, :, 1] * eye_height
+    elif head in clip.end_sites:
         out[:, NITE["HEAD"]] = 0.5 * (pos[:, head] + end_site_positions(clip, head))
     hip_centre = 0.5 * (out[:, NITE["L_HIP"]] + out[:, NITE["R_HIP"]])
     out[:, NITE["TORSO"]] = 0.5 * (hip_centre + out[:, NITE["NECK"]])

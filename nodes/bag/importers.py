@@ -6,9 +6,9 @@
   joint positions, written on ``/skeleton/truth``; the same positions seen through
   :func:`nodes.bag.sensor_model.simulate` go on ``/skeleton``, with one ``FrameLabel`` per frame
   on ``/skeleton/label`` (same stamp as the skeleton). The clip is downsampled from its own rate
-  (CMU: 120 fps) to ``rate_hz`` (default 30) by keeping every k-th frame, k = round(source rate /
-  rate_hz); the converter's T-pose reference frame at the start of some CMU clips is skipped unless
-  ``keep_reference``.
+  (CMU: 120 fps; the CC-rig clips: 60 fps) to ``rate_hz`` (default 30) by keeping every k-th frame,
+  k = round(source rate / rate_hz) (4 and 2); the converter's T-pose reference frame at the start of
+  some CMU clips is skipped unless ``keep_reference``.
 
 Every bag gets a metadata record ``depthpuppet.import`` (source file, frame counts, duplicates,
 skipped frames, sensor-model parameters). Stamps start at ``start`` (seconds since the epoch,

@@ -239,16 +239,63 @@ def test_bvh_import_cmu(shared_data, tmp_path, name, reference):
     assert np.mean([e[m.joints].max() > 0.08 for m, e in wrong]) >= 0.75
 
 
-def test_bvh_import_ccrig_clips(shared_data, tmp_path):
-    """The retargeted 100-joint CC rig clips: imported if nodes.bvh maps that rig, else one clear error."""
-    for src in sorted((shared_data / "mocap" / "cmu_ccrig").glob("*.bvh")):
-        try:
-            import_file("bvh", src, tmp_path / "c.mcap")
-        except UserError as e:
-            assert str(src) in str(e) and "joints" in str(e)
-            continue
-        truth, _, _ = read_bag_skeletons(tmp_path / "c.mcap", "/skeleton/truth")
-        check_canonical_layout(truth.astype(float), src.name)
+def bvh_frame_time_declared(path) -> float:
+    for line in path.read_text().splitlines():
+        if line.strip().startswith("Frame Time:"):
+            return float(line.split(":")[1])
+    raise AssertionError("no Frame Time: line")
+
+
+#: the CC rig's limbs (m), wider apart than PLAUSIBLE's: (min, max) of every frame's length
+CC_LIMBS = {("L_SHOULDER", "L_ELBOW"): (0.2, 0.4), ("R_SHOULDER", "R_ELBOW"): (0.2, 0.4),
+            ("L_ELBOW", "L_HAND"): (0.2, 0.35), ("R_ELBOW", "R_HAND"): (0.2, 0.35),
+            ("L_HIP", "L_KNEE"): (0.3, 0.55), ("R_HIP", "R_KNEE"): (0.3, 0.55),
+            ("L_KNEE", "L_FOOT"): (0.3, 0.55), ("R_KNEE", "R_FOOT"): (0.3, 0.55),
+            ("NECK", "HEAD"): (0.12, 0.28), ("TORSO", "NECK"): (0.15, 0.32)}
+
+
+@pytest.mark.parametrize("name", ["002_01", "002_03", "005_03", "006_14"])
+def test_bvh_import_ccrig_clips(shared_data, tmp_path, name):
+    """CMU motion retargeted to the 100-joint CC game rig (centimetres, 60 fps): metres, 30 Hz,
+    a performer of the right size facing the sensor, left and right not swapped."""
+    src = shared_data / "mocap" / "cmu_ccrig" / f"{name}.bvh"
+    out = tmp_path / "c.mcap"
+    meta = import_file("bvh", src, out, seed=1)
+    frame_time = bvh_frame_time_declared(src)
+    assert frame_time == pytest.approx(1 / 60, rel=1e-3)
+    step = 2                                                 # 60 fps -> 30 Hz keeps every 2nd frame
+    expected = math.ceil(bvh_frames_declared(src) / step)    # these clips have no T-pose reference frame
+    truth, t_stamps, _ = read_bag_skeletons(out, "/skeleton/truth")
+    seen, s_stamps, _ = read_bag_skeletons(out, "/skeleton")
+    labels = list(BagReader(out).messages(["/skeleton/label"]))
+    assert len(truth) == len(seen) == len(labels) == expected
+    assert meta["downsample_step"] == "2" and meta["reference_frames_skipped"] == "0"
+    np.testing.assert_allclose(np.diff(t_stamps), step * frame_time, rtol=1e-6)
+    np.testing.assert_array_equal(t_stamps, s_stamps)
+    assert np.isfinite(truth).all() and np.isfinite(seen).all()
+    P = truth.astype(float)
+    for (a, b), (lo, hi) in CC_LIMBS.items():
+        length = np.linalg.norm(P[:, J[a]] - P[:, J[b]], axis=1)
+        assert lo <= length.min() and length.max() <= hi, f"{name}: {a}-{b} {length.min():.3f}-{length.max():.3f} m"
+    hip_centre = 0.5 * (P[:, J["L_HIP"]] + P[:, J["R_HIP"]])
+    assert 0.85 < np.median(hip_centre[:, 1] - P[:, [J["L_FOOT"], J["R_FOOT"]], 1].min(axis=1)) < 1.1
+    across = P[:, J["R_SHOULDER"]] - P[:, J["L_SHOULDER"]]
+    towards = np.cross([0.0, 1.0, 0.0], across)
+    towards /= np.linalg.norm(towards, axis=1, keepdims=True)
+    # facing the sensor at the start (the placement turns the first frame to face it), and x(R) > x(L)
+    first = slice(0, 5)    # 1/6 s
+    assert np.all(towards[first, 2] < -0.8) and np.all(across[first, 0] > 0), name
+    if name == "005_03":   # the dancer turns her back to the sensor: 165 degrees over the clip
+        heading = np.degrees(np.arctan2(towards[:, 0], -towards[:, 2]))
+        assert np.ptp(np.unwrap(heading, period=360)) > 120
+        check_canonical_layout(P[first], name)
+        return
+    check_canonical_layout(P, name, upright_fraction=0.95)
+    if name in ("002_01", "002_03"):
+        # walking and running forward, towards the sensor: with L/R swapped the performer would
+        # face the way they came from, and the turn to face the sensor would make them walk away
+        travel = hip_centre[-1] - hip_centre[0]
+        assert travel[2] < -3.0 and np.dot(travel, towards.mean(axis=0)) > 0.9 * np.linalg.norm(travel)
 
 
 # ------------------------------------------------------------------ bad input
