@@ -28,7 +28,7 @@ from typing import Any, Callable
 
 
 #: scheduling priority of the render process relative to the node (larger = yields more)
-NICENESS = 5
+NICENESS = 19
 
 
 @dataclass
@@ -74,6 +74,8 @@ def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
     # drawing must never delay the pipeline it shows: on a 2-core machine the renderer would
     # otherwise take a core from retarget/filter/skin (llvmpipe renders on the CPU)
     os.nice(NICENESS)
+    # llvmpipe rasterises with one thread per core by default: leave one core to the pipeline
+    os.environ.setdefault("LP_NUM_THREADS", str(max(1, (os.cpu_count() or 2) - 1)))
     try:
         with _quiet_stdout():
             scene = _make_scene(cfg)

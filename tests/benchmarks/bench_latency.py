@@ -81,7 +81,7 @@ def launch_file(workdir: Path, source: str) -> Path:
 
 def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str = "live",
              extra: tuple[str, ...] = ()) -> dict:
-    env = dict(os.environ, DEPTHPUPPET_GRAPH_DIR=str(workdir / "graph"), PYTHONUNBUFFERED="1")
+    env = dict(os.environ, DEPTHPUPPET_GRAPH_DIR=str(workdir / "graph"))
     (workdir / "graph").mkdir(parents=True, exist_ok=True)
     out = workdir / "frames"
     cli = [sys.executable, "-m", "nodes.cli"]
