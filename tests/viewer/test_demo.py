@@ -13,6 +13,7 @@ from PIL import Image
 from scipy.ndimage import distance_transform_edt
 
 import messages as msg
+from nodes.bag.bagfile import BagReader
 from nodes.bag.info import bag_info
 from nodes.forward_kinematics import global_rotations_positions
 from nodes.runtime.discovery import Directory
@@ -53,7 +54,7 @@ def demo(tmp_path_factory, repo_root):
             recorder.popen.send_signal(signal.SIGINT)
             assert recorder.wait(timeout=20) == 0, recorder.output
             return dict(code=code, log=log, out=out, index=read_index(out), poses=poses.received,
-                        rig=rig.received[-1], bag=bag_info(bag), hz=hz_lines)
+                        rig=rig.received[-1], bag=bag_info(bag), bag_path=bag, hz=hz_lines)
     finally:
         if old is None:
             os.environ.pop("DEPTHPUPPET_GRAPH_DIR", None)
@@ -152,13 +153,16 @@ def test_record_and_hz_attached_the_demo_keeps_its_rate(demo):
     # the recorder lost nothing, and the mesh stream ran at the sensor's rate start to end
     assert mesh.gaps == 0 and skeleton.gaps == 0
     assert skeleton.count == 249 and mesh.count >= 240, (skeleton.count, mesh.count)
-    assert abs(mesh.rate_hz - RATE) < 1.5, mesh.rate_hz
+    # (the span's ends are not the rate: the filter releases its last lagged frames after a pause)
+    times = np.array([m.log_time for m in BagReader(demo["bag_path"]).messages({"/mesh"})])
+    bag_rate = 1.0 / np.median(np.diff(times))
+    assert abs(bag_rate - RATE) < 1.5, bag_rate
     # the viewer received the stream at that rate too
     receipts = np.loadtxt(demo["out"] / "receipts.csv", delimiter=",", skiprows=1)
     assert len(receipts) >= 0.95 * mesh.count, (len(receipts), mesh.count)
     assert abs(1.0 / np.median(np.diff(receipts[:, 2])) - RATE) < 3.0
     # and topic hz saw ~30 Hz while attached
     rates = [float(x) for x in re.findall(r"average rate: ([\d.]+) Hz", demo["hz"])]
-    print(f"bag: /mesh {mesh.count} msgs at {mesh.rate_hz:.2f} Hz, gaps {mesh.gaps}; viewer received "
+    print(f"bag: /mesh {mesh.count} msgs at {bag_rate:.2f} Hz, gaps {mesh.gaps}; viewer received "
           f"{len(receipts)} at {1.0 / np.median(np.diff(receipts[:, 2])):.2f} Hz; topic hz median {np.median(rates):.2f} Hz")
     assert rates and abs(np.median(rates) - RATE) < 1.5, demo["hz"][-500:]
