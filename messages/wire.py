@@ -64,7 +64,7 @@ def _header_json(spec, scalar_values: tuple, shapes: tuple) -> bytes:
     """The JSON part of the header. Consecutive messages of a topic usually share it, so it is
     cached by (type, scalar values, shapes) when those are hashable."""
     try:
-        key = (spec, scalar_values, shapes)
+        key = (spec.name, scalar_values, shapes)  # a frozen dataclass hashes slowly
         cached = _ENCODE_CACHE.get(key)
     except TypeError:  # an unhashable scalar (a list, a JSON object)
         key, cached = None, None
