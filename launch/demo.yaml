@@ -1,4 +1,5 @@
 # The demo: a recorded take drives the MakeHuman character; no camera and no display needed.
+# replay -> clean (filter on /skeleton) -> retarget -> filter (/pose check) -> skin -> viewer
 #   depthpuppet launch launch/demo.yaml                       # frames + viewer.gif in out/demo/
 #   depthpuppet launch launch/demo.yaml out:=/tmp/frames lag:=0 loop:=true
 # The take (launch/demo_take.mcap) is CMU mocap clip 131_01 through the bag importer's sensor
@@ -8,7 +9,7 @@ args:
   rig: {default: rigs/makehuman/rig.yaml, description: "character rig"}
   rate: {default: 1.0, description: "playback speed factor"}
   loop: {default: false, description: "play the take again and again (stop with Ctrl-C)"}
-  lag: {default: 4, description: "filter delay in frames (0 = none, smoothing then uses past frames only)"}
+  lag: {default: 4, description: "filter delay in frames (4 = 133 ms at 30 Hz; 0 = none)"}
   skinning: {default: dqs, description: "lbs or dqs"}
   headless: {default: auto, description: "auto | true | false (viewer window needs a display)"}
   out: {default: out/demo, description: "folder for the rendered frames"}
@@ -23,12 +24,18 @@ nodes:
     # wait_for: the viewer subscribes to /skeleton/label once it can draw, so the take starts then
     params: {bag: $(arg bag), rate: $(arg rate), loop: $(arg loop), restamp: true,
              wait_for: [/skeleton/label], wait_timeout: 10.0}
+  # as in live.yaml: wrong frames are rejected and smoothed in positions, before retarget
+  - name: clean
+    node: filter
+    params: {input: skeleton, lag: $(arg lag)}
   - name: retarget
     node: retarget
     params: {rig: $(arg rig)}
+    remap: {/skeleton: /skeleton/filtered}
+  # /pose/raw -> /pose: a last check on rotations, no added delay
   - name: filter
     node: filter
-    params: {lag: $(arg lag)}
+    params: {lag: 0, smooth: false}
   - name: skin
     node: skin
     params: {rig: $(arg rig), skinning: $(arg skinning)}

@@ -2,9 +2,9 @@
 
     .venv/bin/python tests/benchmarks/bench_latency.py [--duration 20] [--repeats 2]
 
-Runs the graph of ``launch/demo.yaml`` for real — a source of the CMU demo take at 30 Hz → retarget
-→ filter → skin with the MakeHuman body (13,380 vertices) → viewer rendering headless at 640×480
-in its render process — then reads the viewer's ``receipts.csv`` (one line per /mesh received:
+Runs the graph of ``launch/demo.yaml`` for real — a source of the CMU demo take at 30 Hz → clean
+(filter on /skeleton) → retarget → filter (/pose check) → skin with the MakeHuman body (13,380
+vertices) → viewer rendering headless at 640×480 in its render process — then reads the viewer's ``receipts.csv`` (one line per /mesh received:
 source stamp, receipt time). The source is a live-like node (:class:`LiveTakeSource`: stamps
 each frame as it publishes it, as a sensor driver does) in place of the demo's replay; the last
 scenario keeps the replay (stamps shifted to "now" by ``restamp``). Scenarios:
@@ -13,8 +13,8 @@ scenario keeps the replay (stamps shifted to "now" by ``restamp``). Scenarios:
   p99 ≤ 25 ms on 2 cores);
 * ``lag 0 + record + hz`` — the same with ``depthpuppet bag record -a`` and ``depthpuppet topic hz
   /mesh`` attached: the demo must keep its rate (30 Hz at the viewer, no gaps in the bag);
-* ``lag 4`` — the demo's default filter, whose output for frame t waits for frame t+4: 133 ms of
-  designed delay on top;
+* ``lag 4`` — the demo's default clean filter, whose output for frame t waits for frame t+4:
+  133 ms of designed delay on top;
 * ``lag 0, replay source`` — the demo as launched (replay node as the source);
 * ``lag 0, 1 frame drawn`` — the viewer stops rendering after one frame: what the render
   process's CPU use costs the pipeline.
@@ -45,7 +45,7 @@ import messages as msg  # noqa: E402
 from nodes.runtime import Node, Parameter  # noqa: E402
 WARMUP_S = 2.0
 #: topics in pipeline order: their subscribers' receipt latency (median of the last 300) per stage
-STAGES = ("/skeleton", "/pose/raw", "/pose", "/mesh")
+STAGES = ("/skeleton", "/skeleton/filtered", "/pose/raw", "/pose", "/mesh")
 
 
 class LiveTakeSource(Node):
