@@ -91,13 +91,18 @@ def test_process_exits_promptly_on_sigint_and_says_nite_is_missing_once():
 def test_bag_recorder_records_depth_from_the_node(tmp_path):
     """/depth of the live node into an MCAP bag with the bag recorder, both real processes."""
     from nodes.bag.bagfile import BagReader
+    from nodes.runtime.discovery import Directory
+    from nodes.runtime.testing import wait_until
     bag = tmp_path / "live.mcap"
     with TopicProbe("/depth", msg.DepthImage) as probe, \
-            spawn(["depthpuppet", "bag", "record", "/depth", "-o", str(bag)]) as rec, \
-            spawn(["depthpuppet", "run", "sensor_openni2", "-p", "uri=dummy", "-p", "skeleton=off"]) as sensor:
-        probe.wait_for(40, timeout=20)
-        sensor.popen.send_signal(signal.SIGINT)
-        assert sensor.wait(10) == 0, sensor.output
+            spawn(["depthpuppet", "bag", "record", "/depth", "-o", str(bag)]) as rec:
+        # the recorder is a process that takes a while to start on a loaded machine: wait for it
+        wait_until(lambda: any("/depth" in r.subscribes and r.node_type == "record" for r in Directory().records()),
+                   30, message="recorder subscribed to /depth")
+        with spawn(["depthpuppet", "run", "sensor_openni2", "-p", "uri=dummy", "-p", "skeleton=off"]) as sensor:
+            probe.wait_for(40, timeout=20)
+            sensor.popen.send_signal(signal.SIGINT)
+            assert sensor.wait(10) == 0, sensor.output
         rec.popen.send_signal(signal.SIGINT)
         assert rec.wait(10) == 0, rec.output
         published = {m.seq: m for m in probe.received}
