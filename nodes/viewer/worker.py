@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 
-#: scheduling priority of the render process relative to the node (larger = yields more)
+#: where SCHED_IDLE is not available: the render process's niceness (larger = yields more)
 NICENESS = 19
 
 
@@ -73,7 +73,10 @@ def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     # drawing must never delay the pipeline it shows: on a 2-core machine the renderer would
     # otherwise take a core from retarget/filter/skin (llvmpipe renders on the CPU)
-    os.nice(NICENESS)
+    try:  # run only when no other process wants the CPU (threads started later inherit it)
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        os.nice(NICENESS)
     # llvmpipe rasterises with one thread per core by default: leave one core to the pipeline
     os.environ.setdefault("LP_NUM_THREADS", str(max(1, (os.cpu_count() or 2) - 1)))
     try:
