@@ -9,10 +9,10 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
 
-# Open3D: libusb, OpenMP, GL/EGL; headless rendering through Mesa (llvmpipe). OpenNI2 and its
-# drivers (Dummy device, .oni files, PrimeSense) for the sensor node.
-APT_PACKAGES=(libusb-1.0-0 libgomp1 libgl1 libegl1 libegl-mesa0 libgl1-mesa-dri libvulkan1 mesa-vulkan-drivers
-              libopenni2-0)
+# Open3D: OpenMP, GL/EGL, X11 client and udev libraries; headless rendering through Mesa's EGL
+# (llvmpipe). OpenNI2 and its drivers (Dummy device, .oni files, PrimeSense) for the sensor node,
+# which also need libusb.
+APT_PACKAGES=(libgomp1 libgl1 libegl1 libegl-mesa0 libgl1-mesa-dri libx11-6 libudev1 libusb-1.0-0 libopenni2-0)
 VENV=.venv
 
 log() { printf '[run.sh] %s\n' "$*" >&2; }

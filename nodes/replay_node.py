@@ -107,6 +107,7 @@ class ReplayNode(Node):
         self._slots = threading.Semaphore(READ_AHEAD)
         self._timer = None                               # the one-shot timer of the next publish
         self._t_wall0: float | None = None              # monotonic time of bag offset 0
+        self._restamp_shift: float | None = None
         self._in_flight: deque[float] = deque()          # fast mode with pace_on: unacknowledged stamps
         self._credit = threading.Condition()
         self._last_ack = time.monotonic()
@@ -192,12 +193,20 @@ class ReplayNode(Node):
                     # every message, the first too, goes out from the same timer path, so its
                     # wake-up latency is common to all and cancels out of the intervals
                     self._t_wall0 = now + START_DELAY_S - item.offset / p.rate
+                    self._epoch0 = time.time() + (self._t_wall0 - now)
                 due = self._t_wall0 + item.offset / p.rate
                 if due > now:
                     self._timer = self.timer(due - now, self._pump)
                     return
             self._queue.popleft()
             self._slots.release()
+            if p.restamp and not p.fast and item.message.stamp == item.message.stamp:
+                # one shift for the whole take, fixed when the first message is due (not when it
+                # was read): stamps then say when a live sensor would have stamped each frame,
+                # and messages recorded together (a skeleton and its label) keep one stamp
+                if self._restamp_shift is None:
+                    self._restamp_shift = self._epoch0 + item.offset / p.rate - item.message.stamp
+                item.message.stamp += self._restamp_shift
             self.pubs[item.topic].publish(item.message)
             self.published += 1
             if self._bar is not None:
@@ -298,7 +307,7 @@ class ReplayNode(Node):
                                    allow_truncated=p.allow_truncated, info=self.info):
                 if self.stopping:
                     return
-                if p.restamp:
+                if p.restamp and p.fast:  # (in real time, _pump stamps each message when it is due)
                     if shift is None and item.message.stamp == item.message.stamp:
                         shift = time.time() - item.message.stamp
                     item.message.stamp += shift or 0.0

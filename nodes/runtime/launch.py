@@ -162,8 +162,10 @@ def load_launch(path: str | Path, overrides: dict[str, str] | None = None) -> La
     """Parse, substitute and validate a launch file and its includes (nothing is started)."""
     desc = LaunchDescription()
     seen: dict[str, str] = {}
-    _load(Path(path).resolve() if Path(path).exists() else Path(path), dict(overrides or {}), desc, seen,
-          stack=[], top=True)
+    p = Path(path)
+    if not p.exists() and not p.is_absolute() and (REPO_ROOT / p).exists():
+        p = REPO_ROOT / p  # `depthpuppet launch launch/demo.yaml` from any folder
+    _load(p.resolve() if p.exists() else p, dict(overrides or {}), desc, seen, stack=[], top=True)
     return desc
 
 

@@ -163,9 +163,10 @@ class Node:
         except (BlockingIOError, OSError):
             pass
 
-    def shutdown(self, exit_code: int = 0) -> None:
-        """Ask the loop to stop (thread-safe)."""
-        self.exit_code = exit_code
+    def shutdown(self, exit_code: int | None = None) -> None:
+        """Ask the loop to stop (thread-safe), with ``exit_code`` if given."""
+        if exit_code is not None:
+            self.exit_code = exit_code
         self._stop.set()
         try:
             self._wake_w.send(b"\0")
@@ -185,7 +186,7 @@ class Node:
         in_main = threading.current_thread() is threading.main_thread()
         if in_main:
             for sig in (signal.SIGINT, signal.SIGTERM):
-                signal.signal(sig, lambda *_: self.shutdown(self.exit_code))
+                signal.signal(sig, lambda *_: self.shutdown())
         try:
             self._diag = self.publisher(DIAGNOSTICS_TOPIC, messages.Diagnostics)
             self.setup()
