@@ -191,6 +191,19 @@ class FixedLagSmoother:
         vel = (self._velocity[self.newest] @ self._flat).reshape(self.shape)
         return rest, vel
 
+    def blend_rest(self, estimate: np.ndarray, rest_speed, blend_gain, rate_hz: float) -> np.ndarray:
+        """Speed-adaptive Δ: channels slower than ``rest_speed`` (units per second) take the
+        rest estimate, faster than ``rest_speed + 1/blend_gain`` the plain one, linearly between.
+        Both estimates keep straight lines exactly, so the blend does too. Without ``rest_delta``
+        (or before the window is full) the estimate is returned as it is."""
+        rest = self.smoothed_rest()
+        if rest is None:
+            return estimate
+        at_rest, velocity = rest
+        speed = np.sqrt(np.einsum("ij,ij->i", velocity, velocity)) * rate_hz
+        a = np.minimum(np.maximum((speed - rest_speed) * blend_gain, 0.0), 1.0)[:, None]
+        return at_rest + a * (estimate - at_rest)
+
     def current_prediction_weights(self) -> np.ndarray:
         """The weights, per ring slot, that :meth:`predict` applies now (count must be ≥ 1)."""
         return self._weights(self._predict, self._predict_short)

@@ -223,13 +223,8 @@ class PoseFilter:
         lag_slot = (slot - self.emit_lag) % s.window
         if not self._real[lag_slot]:
             return None
-        rest = s.smoothed_rest()
-        if rest is not None:
-            # speed-adaptive Δ, as in the skeleton filter (rad/s for rotations, m/s for the root)
-            at_rest, velocity = rest
-            speed = np.sqrt(np.einsum("ij,ij->i", velocity, velocity)) * self.cfg.rate_hz
-            a = np.minimum(np.maximum((speed - self._rest_speed) * self._blend_gain, 0.0), 1.0)[:, None]
-            out = at_rest + a * (out - at_rest)
+        # speed-adaptive Δ (rad/s for rotations, m/s for the root)
+        out = s.blend_rest(out, self._rest_speed, self._blend_gain, self.cfg.rate_hz)
         rot = self.chart.from_chart(out[:self.n])
         return FilteredPose(rot, out[self.n].copy(), self._flags[lag_slot].copy(),
                             int(self._frame_flags[lag_slot]), self._tags[lag_slot])

@@ -312,14 +312,7 @@ class SkeletonFilter:
         lag_slot = (slot - self.emit_lag) % s.window
         if not self._real[lag_slot]:
             return None
-        rest = s.smoothed_rest()
-        if rest is not None:
-            # speed-adaptive Δ: both estimates keep straight lines exactly, so the blend does too
-            at_rest, velocity = rest
-            speed = np.sqrt(np.einsum("ij,ij->i", velocity, velocity)) * self.cfg.rate_hz
-            c = self.cfg
-            a = np.minimum(np.maximum((speed - c.rest_speed) * self._blend_gain, 0.0), 1.0)[:, None]
-            out = at_rest + a * (out - at_rest)
+        out = s.blend_rest(out, self.cfg.rest_speed, self._blend_gain, self.cfg.rate_hz)
         return FilteredSkeleton(out, self._confidence[lag_slot].copy(), self._flags[lag_slot].copy(),
                                 int(self._frame_flags[lag_slot]), self._tags[lag_slot])
 

@@ -13,7 +13,6 @@ import threading
 import time
 from typing import Any, Callable, Iterator
 
-import messages
 from messages import Message
 
 from .node import Node

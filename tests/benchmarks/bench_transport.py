@@ -87,7 +87,7 @@ def raw_receiver(endpoint: str, out, ready) -> None:
         i, sent = struct.unpack("<Qd", frames[1].buffer)
         if i == 2**63:
             break
-        arrays = [np.frombuffer(f.buffer, np.float32) for f in frames[2:]]  # what a user would do
+        _arrays = [np.frombuffer(f.buffer, np.float32) for f in frames[2:]]  # what a user would do
         t_first = t_first or time.perf_counter()
         count += 1
         lat.append(now - sent)
@@ -101,7 +101,7 @@ def rt_sender(graph: str, kind: str, n: int, rate: float, ready, go) -> None:
     os.environ["DEPTHPUPPET_SNDHWM"] = "100000"
     import messages as msg
     from nodes.runtime import Node
-    from nodes.runtime.testing import wait_until
+
 
     class Sender(Node):
         def setup(self):

@@ -9,7 +9,6 @@ import textwrap
 import time
 
 import numpy as np
-import pytest
 import zmq
 
 import messages as msg
