@@ -307,7 +307,7 @@ class Launcher:
         self.out = out or sys.stdout
         self.procs = [_Proc(s) for s in desc.nodes]
         self.width = max([len(s.name) for s in desc.nodes] + [4])
-        self._stop = threading.Event()
+        self._stop_requested = False
         self._lock = threading.Lock()
         self.exit_code = 0
 
@@ -334,7 +334,8 @@ class Launcher:
             self.say(name, line.rstrip("\n"))
 
     def request_stop(self, *_: Any) -> None:
-        self._stop.set()
+        # a plain flag: a signal handler must not take the lock an Event.wait() may be holding
+        self._stop_requested = True
 
     def run(self) -> int:
         if threading.current_thread() is threading.main_thread():
@@ -344,9 +345,10 @@ class Launcher:
             self._start(p)
         self.say("launch", f"started {len(self.procs)} nodes from {self.desc.files[0]}")
         try:
-            while not self._stop.wait(0.05):
+            while not self._stop_requested:
                 if self._supervise():
                     break
+                time.sleep(0.05)
         finally:
             self._stop_all()
         return self.exit_code

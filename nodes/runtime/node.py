@@ -87,6 +87,7 @@ class Node:
         self._timers: list[_Timer] = []
         self._stop = threading.Event()
         self.ready = threading.Event()  # set once setup() has run and discovery was read
+        self._signalled = False
         self._started = time.time()
         self._calls: list[tuple[Callable, tuple]] = []
         self._calls_lock = threading.Lock()
@@ -173,9 +174,18 @@ class Node:
         except (BlockingIOError, OSError):
             pass
 
+    def _on_signal(self, *_: Any) -> None:
+        # no locks in a signal handler: it may interrupt the main thread inside Event.set()
+        # (a second signal during shutdown deadlocked there); the loop picks the flag up
+        self._signalled = True
+        try:
+            self._wake_w.send(b"\0")
+        except (BlockingIOError, OSError):
+            pass
+
     @property
     def stopping(self) -> bool:
-        return self._stop.is_set()
+        return self._stop.is_set() or self._signalled
 
     def now(self) -> float:
         return time.time()
@@ -186,7 +196,7 @@ class Node:
         in_main = threading.current_thread() is threading.main_thread()
         if in_main:
             for sig in (signal.SIGINT, signal.SIGTERM):
-                signal.signal(sig, lambda *_: self.shutdown())
+                signal.signal(sig, self._on_signal)
         try:
             self._diag = self.publisher(DIAGNOSTICS_TOPIC, messages.Diagnostics)
             self.setup()
@@ -203,7 +213,7 @@ class Node:
 
     def _loop(self) -> None:
         next_scan = 0.0
-        while not self._stop.is_set():
+        while not self.stopping:
             now = time.monotonic()
             if now >= next_scan:
                 self._refresh_discovery()
@@ -222,13 +232,13 @@ class Node:
                     self._on_disconnect(self._monitors[sock])
                 else:
                     self._on_subscription_event(sock)
-                if self._stop.is_set():
+                if self.stopping:
                     return
             self._run_timers()
 
     def _run_timers(self) -> None:
         now = time.monotonic()
-        while self._timers and self._timers[0].due <= now and not self._stop.is_set():
+        while self._timers and self._timers[0].due <= now and not self.stopping:
             t = heapq.heappop(self._timers)
             if t.cancelled:
                 continue

@@ -185,3 +185,21 @@ def test_topic_list_info_and_node_list_describe_the_graph(tmp_path):
             hz.wait_for_output("average rate", timeout=15)
         rate = float(hz.output.split("average rate: ")[1].split()[0])
         assert 80 < rate < 120  # talker at 100 Hz
+
+
+def test_repeated_signals_still_stop_a_node_and_the_launcher(tmp_path):
+    """A second signal used to arrive while the first was being handled inside Event.set() and
+    deadlock the process (a node left behind for good)."""
+    with spawn(["depthpuppet", "run", "talker", "-p", "rate=100"]) as node:
+        wait_until(lambda: node_pid("talker"), 30, message="talker up")
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGINT, signal.SIGTERM):
+            node.popen.send_signal(sig)
+        assert node.wait(timeout=5) == 0
+    launch = write_launch(tmp_path, THREE_NODES)
+    with spawn(["depthpuppet", "launch", str(launch)]) as proc:
+        proc.wait_for_output("[listener] received", timeout=30)
+        pids = [wait_until(lambda n=n: node_pid(n), 10, message=n) for n in ("talker", "relay", "listener")]
+        for sig in (signal.SIGINT, signal.SIGINT, signal.SIGTERM):
+            proc.popen.send_signal(sig)
+        assert proc.wait(timeout=5) == 0
+    assert all(pid_gone(p) for p in pids)
