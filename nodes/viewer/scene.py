@@ -148,12 +148,7 @@ class CharacterScene:
         self._add("grid", grid, self.line_material)
 
     def set_vertices(self, vertices: np.ndarray, normals: np.ndarray | None = None) -> None:
-        o3d = self.o3d
-        self.mesh.vertices = o3d.utility.Vector3dVector(np.asarray(vertices, dtype=np.float64))
-        if normals is not None:
-            self.mesh.vertex_normals = o3d.utility.Vector3dVector(np.asarray(normals, dtype=np.float64))
-        else:
-            self.mesh.compute_vertex_normals()
+        update_mesh(self.o3d, self.mesh, vertices, normals)
         self._remove("character")
         self._add("character", self.mesh, self.mesh_material)
         self._last_vertices = np.asarray(vertices)
@@ -225,3 +220,11 @@ class CharacterScene:
         camera = self.renderer.scene.camera
         return image, np.asarray(camera.get_view_matrix()), np.asarray(camera.get_projection_matrix())
 
+
+def update_mesh(o3d, mesh, vertices: np.ndarray, normals: np.ndarray | None) -> None:
+    """Load one /mesh frame into an Open3D triangle mesh (computing normals when none came)."""
+    mesh.vertices = o3d.utility.Vector3dVector(np.asarray(vertices, dtype=np.float64))
+    if normals is not None:
+        mesh.vertex_normals = o3d.utility.Vector3dVector(np.asarray(normals, dtype=np.float64))
+    else:
+        mesh.compute_vertex_normals()

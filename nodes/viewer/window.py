@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .scene import (BACKGROUND, CHARACTER, FLOOR, NITE15_BONES, RIG_SKELETON, SENSOR_SKELETON, SIDE_OFFSET,
+from .scene import (update_mesh, BACKGROUND, CHARACTER, FLOOR, NITE15_BONES, RIG_SKELETON, SENSOR_SKELETON, SIDE_OFFSET,
                     bone_segments, sensor_points_beside)
 
 
@@ -58,12 +58,7 @@ class WindowScene:
         ctl.set_zoom(1.4)
 
     def set_vertices(self, vertices, normals=None) -> None:
-        o3d = self.o3d
-        self.mesh.vertices = o3d.utility.Vector3dVector(np.asarray(vertices, dtype=np.float64))
-        if normals is not None:
-            self.mesh.vertex_normals = o3d.utility.Vector3dVector(np.asarray(normals, dtype=np.float64))
-        else:
-            self.mesh.compute_vertex_normals()
+        update_mesh(self.o3d, self.mesh, vertices, normals)
         self.vis.update_geometry(self.mesh)
         self._last_vertices = np.asarray(vertices)
 
