@@ -4,12 +4,12 @@ args:
   rate: {default: 30.0, description: "talker rate in Hz"}
 nodes:
   - name: talker
-    node: talker
+    node: "tests.runtime.example_nodes:Talker"
     params: {rate: $(arg rate)}
   - name: relay
-    node: relay
+    node: "tests.runtime.example_nodes:Relay"
     params: {input: /skeleton, output: /skeleton/relayed}
     respawn: true
   - name: listener
-    node: listener
+    node: "tests.runtime.example_nodes:Listener"
     params: {topic: /skeleton/relayed, every: 30}

@@ -3,7 +3,7 @@
 #   depthpuppet launch launch/replay.yaml bag:=take.mcap rate:=0.5 loop:=true
 #   depthpuppet launch launch/replay.yaml bag:=take.mcap fast:=true        # offline, as fast as skin keeps up
 # In fast mode the replay paces itself on /mesh (the last stage's output carries the source stamp), so
-# no stage drops a frame; see nodes/replay_node.py. Playing starts once the nodes in `wait` run.
+# no stage drops a frame; see nodes/bag/replay_node.py. Playing starts once the nodes in `wait` run.
 # To record the result from the first frame, include launch/logging.yaml and wait for it too:
 #   include: [{file: launch/replay.yaml, args: {bag: take.mcap, wait: "[clean, retarget, filter, skin, recorder]"}},
 #             {file: launch/logging.yaml, args: {take: out/processed.mcap}}]

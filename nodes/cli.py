@@ -6,13 +6,22 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import re
 import sys
 
-from nodes.runtime.errors import UserError
+from nodes.errors import UserError
 
 #: packages that add verbs: each has ``register(subparsers)``
-VERB_MODULES = ("nodes.bag.cli", "nodes.skinning.cli", "nodes.openni2.cli")
+VERB_MODULES = ("nodes.bag.cli", "nodes.skin.cli", "nodes.sensor.cli")
 
+
+
+def default_node_name(node_type: str) -> str:
+    """A registered type names its node (``skin``); ``pkg.mod:TalkerNode`` gives ``talker_node``."""
+    if ":" not in node_type:
+        return node_type
+    cls = node_type.rpartition(":")[2]
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", cls).lower()
 
 def _cmd_launch(args) -> int:
     from nodes.runtime.launch import Launcher, load_launch
@@ -50,7 +59,7 @@ def _cmd_run(args) -> int:
         if not sep:
             raise UserError(f"--remap '{item}': expected FROM:=TO")
         remap[a] = b
-    node = cls(name=args.name or args.node, params=params, remap=remap, node_type=args.node)
+    node = cls(name=args.name or default_node_name(args.node), params=params, remap=remap, node_type=args.node)
     return node.run()
 
 
@@ -93,7 +102,7 @@ def build_parser(with_verbs: bool = True) -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="run one node")
     p.add_argument("node", help="node type (see 'depthpuppet node types') or module:Class")
-    p.add_argument("--name", help="node name (default: the type)")
+    p.add_argument("--name", help="node name (default: the type; for module:Class the class in snake_case)")
     p.add_argument("--param", "-p", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--remap", "-r", action="append", default=[], metavar="FROM:=TO")
     p.add_argument("--params-json", help=argparse.SUPPRESS)

@@ -25,7 +25,7 @@ Layout of a bag (MCAP, https://mcap.dev/spec — the container ROS 2 and Foxglov
 
 Reading is a sequential scan of top-level records (not the summary index), so that a file which
 was never closed reads the same way as one that was. Damage is reported as a
-:class:`~nodes.runtime.errors.UserError` naming the file and the byte offset.
+:class:`~nodes.errors.UserError` naming the file and the byte offset.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ from mcap.writer import CompressionType, Writer
 
 import messages as msg
 from messages.wire import PREFIX
-from nodes.runtime.errors import UserError
+from nodes.errors import UserError
 
 PROFILE = "depthpuppet"
 SCHEMA_ENCODING = "depthpuppet.spec+json"

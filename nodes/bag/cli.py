@@ -65,8 +65,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _record(args) -> int:
-    from nodes.record_node import RecordNode
-    from nodes.runtime.errors import UserError
+    from nodes.bag.record_node import RecordNode
+    from nodes.errors import UserError
     if not args.all and not args.topics:
         raise UserError("bag record: give TOPIC… or -a for every topic")
     if args.all and args.topics:
@@ -77,7 +77,7 @@ def _record(args) -> int:
 
 
 def _play(args) -> int:
-    from nodes.replay_node import ReplayNode
+    from nodes.bag.replay_node import ReplayNode
     params = dict(bag=args.bag, rate=args.rate, loop=args.loop, start=args.start, topics=args.topics,
                   fast=args.fast, pace_on=args.pace_on, window=args.window, wait_for=args.wait_for,
                   wait_timeout=args.wait_timeout, restamp=args.restamp, progress=not args.no_progress,
@@ -87,7 +87,7 @@ def _play(args) -> int:
 
 def _info(args) -> int:
     from nodes.bag.info import bag_info, format_info
-    from nodes.runtime.paths import resolve
+    from nodes.paths import resolve
     info = bag_info(resolve(args.bag, "bag"), allow_truncated=args.allow_truncated)
     if args.json:
         print(json.dumps({
@@ -103,7 +103,7 @@ def _info(args) -> int:
 
 def _import(args) -> int:
     from nodes.bag.importers import import_file
-    from nodes.runtime.paths import resolve
+    from nodes.paths import resolve
     path = resolve(args.input, "input file")
     if args.format == "bvh":
         opts = dict(rate_hz=args.rate_hz, seed=args.seed, wrong_frame_rate=args.wrong_frame_rate,

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from messages.joint_sets import NITE15_JOINTS, NITE15_MIRROR
-from nodes.runtime.errors import UserError
+from nodes.errors import UserError
 
 from .joint_mapping import MSR_TO_SDK, sdk20_to_nite15
 

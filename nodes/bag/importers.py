@@ -2,7 +2,7 @@
 
 * ``cad60``, ``utkinect``, ``msr3d``: see :mod:`nodes.bag.datasets` (formats, rates, handedness)
   and :mod:`nodes.bag.joint_mapping` (20 → 15 joints).
-* ``bvh``: forward kinematics and the CMU → NiTE-15 mapping of :mod:`nodes.bvh` give the exact
+* ``bvh``: forward kinematics and the CMU → NiTE-15 mapping of :mod:`nodes.bag.bvh` give the exact
   joint positions, written on ``/skeleton/truth``; the same positions seen through
   :func:`nodes.bag.sensor_model.simulate` go on ``/skeleton``, with one ``FrameLabel`` per frame
   on ``/skeleton/label`` (same stamp as the skeleton). The clip is downsampled from its own rate
@@ -23,7 +23,7 @@ import numpy as np
 
 import messages as msg
 
-from nodes.runtime.errors import UserError
+from nodes.errors import UserError
 
 from .bagfile import BagWriter
 from .datasets import READERS, Take
@@ -52,7 +52,7 @@ def import_bvh(path: str | Path, out: str | Path, *, rate_hz: float = 30.0, seed
                keep_reference: bool = False, start: float = 0.0, jitter: float = 1.0,
                bone_wobble: float = 1.0) -> dict:
     """Import a BVH clip: truth, simulated sensor view and labels. Returns the metadata written."""
-    from nodes.bvh import bvh_positions_nite15, read_bvh  # the retarget package's BVH support
+    from nodes.bag.bvh import bvh_positions_nite15, read_bvh  # the retarget package's BVH support
 
     from .sensor_model import simulate
     _check_text(path)

@@ -19,7 +19,7 @@ import numpy as np
 
 from messages.joint_sets import J as NITE
 from nodes.rig import Rig
-from nodes.runtime.errors import UserError
+from nodes.errors import UserError
 
 from .rotations import axis_angle, frame, unit
 

@@ -19,7 +19,7 @@ import numpy as np
 
 import messages as msg
 from messages.joint_sets import J as NITE
-from nodes.forward_kinematics import Kinematics, matrices_to_quaternions
+from nodes.rig.forward_kinematics import Kinematics, matrices_to_quaternions
 from nodes.rig import Rig
 
 from .rotations import min_rotation

@@ -3,9 +3,9 @@
 A rig is a character's skeleton in *its own* frame (the character frame), plus how the sensor's
 15 joints drive it. See ``rigs/README.md`` for the file format; the pose convention (local
 rotations relative to the rest pose, rest frames aligned with the character frame) is documented
-in :mod:`nodes.forward_kinematics`.
+in :mod:`nodes.rig.forward_kinematics`.
 
-Every validation failure raises :class:`~nodes.runtime.errors.UserError` with one line naming the
+Every validation failure raises :class:`~nodes.errors.UserError` with one line naming the
 file, the field and what was expected.
 """
 
@@ -19,8 +19,8 @@ import numpy as np
 import yaml
 
 from messages.joint_sets import NITE15_JOINTS
-from nodes.forward_kinematics import inverse_bind_matrices
-from nodes.runtime.errors import UserError
+from nodes.rig.forward_kinematics import inverse_bind_matrices
+from nodes.errors import UserError
 
 UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001}
 AXES = {"+x": (1, 0, 0), "-x": (-1, 0, 0), "+y": (0, 1, 0), "-y": (0, -1, 0),

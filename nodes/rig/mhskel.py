@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from nodes.runtime.errors import UserError
+from nodes.errors import UserError
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ See ``node.py`` (the Node base), ``transport.py`` (sockets, queue policies, latc
 ``discovery.py`` (how subscribers find publishers), ``launch.py`` (YAML launch files).
 """
 
-from .errors import UserError
+from nodes.errors import UserError
 from .node import Node
 from .params import Parameter
 from .transport import Publisher, Subscription

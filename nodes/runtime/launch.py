@@ -44,8 +44,8 @@ from typing import Any
 import yaml
 
 from . import params as _params
-from .errors import UserError
-from .paths import REPO_ROOT
+from nodes.errors import UserError
+from nodes.paths import REPO_ROOT
 from .registry import load_node_class
 
 #: Each node is a process on a machine with few cores: BLAS/OpenMP thread pools per node only

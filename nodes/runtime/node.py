@@ -29,7 +29,7 @@ from messages import Message
 
 from . import params as _params
 from .discovery import Directory, NodeRecord
-from .errors import UserError
+from nodes.errors import UserError
 from .transport import Publisher, Subscription, bind_publisher_sockets
 
 DIAGNOSTICS_TOPIC = "/diagnostics"

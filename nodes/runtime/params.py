@@ -13,7 +13,7 @@ from typing import Any
 
 import yaml
 
-from .errors import UserError
+from nodes.errors import UserError
 
 _TYPES = (bool, int, float, str, list, dict)
 _REQUIRED = object()

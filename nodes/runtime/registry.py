@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 from importlib.metadata import entry_points
 
-from .errors import UserError
+from nodes.errors import UserError
 
 GROUP = "depthpuppet.nodes"
 

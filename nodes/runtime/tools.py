@@ -15,7 +15,7 @@ import numpy as np
 
 import messages
 from .discovery import Directory
-from .errors import UserError
+from nodes.errors import UserError
 from .node import Node
 
 

@@ -39,7 +39,7 @@ import zmq
 import messages
 from messages import DecodeError, Message, decode, encode, read_prefix, topic_frame
 
-from .errors import UserError
+from nodes.errors import UserError
 
 POLICIES = ("reliable", "latest")
 # plain ints: pyzmq's enum constants cost a conversion on every call in the hot path

@@ -13,7 +13,7 @@ import pytest
 import messages as msg
 from nodes.bag.bagfile import BagReader, BagWriter
 from nodes.bag.info import bag_info
-from nodes.runtime.errors import UserError
+from nodes.errors import UserError
 
 
 def skeleton(i: int) -> msg.Skeleton:

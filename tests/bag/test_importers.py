@@ -16,7 +16,7 @@ from nodes.bag.bagfile import BagReader
 from nodes.bag.datasets import read_cad60, read_msr3d, read_utkinect
 from nodes.bag.importers import import_file
 from nodes.bag.joint_mapping import SDK20_JOINTS, sdk20_to_nite15
-from nodes.runtime.errors import UserError
+from nodes.errors import UserError
 
 #: plausible adult bone lengths (m): (min, max) of the median over a take
 PLAUSIBLE = {

@@ -8,8 +8,8 @@ import pytest
 import messages as msg
 from nodes.bag.bagfile import BagWriter
 from nodes.bag.player import play_items
-from nodes.replay_node import ReplayNode
-from nodes.runtime.errors import UserError
+from nodes.bag.replay_node import ReplayNode
+from nodes.errors import UserError
 from nodes.runtime.testing import TopicProbe, spin_node, wait_until
 
 

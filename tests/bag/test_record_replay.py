@@ -46,7 +46,7 @@ def test_round_trip_identical_payloads_order_and_timing(tmp_path):
     # "-a": one socket for every topic, so the recorder sees one publisher's messages in send order
     record = ["depthpuppet", "bag", "record", "-a", "-x", "/diagnostics"]
     with spawn([*record, "-o", str(a), "--name", "rec_a"]) as rec, \
-         spawn(["depthpuppet", "run", "relay", "-p", "input=/skeleton", "-p", "output=/skeleton/relayed"]):
+         spawn(["depthpuppet", "run", "tests.runtime.example_nodes:Relay", "-p", "input=/skeleton", "-p", "output=/skeleton/relayed"]):
         wait_until(lambda: subscribed("rec_a", {"*"}) and subscribed("relay", {"/skeleton"}), 30)
         with spawn(["depthpuppet", "run", f"{HELPERS}:MeshTalker", "-p", "count=90", "-p", "subscribers=1",
                     "-p", "wait_recorder=rec_a", "-p", "vertices=13380"]) as talker:
@@ -159,7 +159,7 @@ def test_fast_mode_paced_end_to_end_through_a_pipeline(tmp_path):
     n = 300
     bag = skeleton_bag(tmp_path / "s.mcap", n)
     with TopicProbe("/skeleton/done", msg.Skeleton) as probe, \
-         spawn(["depthpuppet", "run", "relay", "-p", "input=/skeleton", "-p", "output=/skeleton/mid"]), \
+         spawn(["depthpuppet", "run", "tests.runtime.example_nodes:Relay", "-p", "input=/skeleton", "-p", "output=/skeleton/mid"]), \
          spawn(["depthpuppet", "run", f"{HELPERS}:SlowRelay", "--name", "slow", "-p", "input=/skeleton/mid",
                 "-p", "delay=0.002"]):
         wait_until(lambda: subscribed("slow", {"/skeleton/mid"}) and subscribed("relay", {"/skeleton"}), 30)

@@ -3,11 +3,11 @@
     .venv/bin/python tests/benchmarks/bench_filter.py            # full run (a few minutes)
     .venv/bin/python tests/benchmarks/bench_filter.py --quick    # 2 seeds, for a smoke test
 
-Data path, the same for every method: every BVH clip in ../shared/data/mocap that nodes.bvh can
+Data path, the same for every method: every BVH clip in ../shared/data/mocap that nodes.bag.bvh can
 read → exact NiTE-15 positions at 30 Hz (the truth) → the bag importer's sensor model
 (nodes.bag.sensor_model.simulate: fitted jitter, bone wobble, 2 % labelled wrong frames) → the
 method under test on the positions → retarget (nodes.retarget, MakeHuman rig, method absolute) →
-forward kinematics (nodes.forward_kinematics). Errors are against the truth put through the same
+forward kinematics (nodes.rig.forward_kinematics). Errors are against the truth put through the same
 retarget (its foot-contact fix off, so that root translation reflects the filter, not the contact
 state machine). Evaluation seeds (300, 301, …) differ from the seeds our defaults were tuned on
 (outlier gate: 0–9, checked on 100–109 and 200–209; Δ and the rest speeds: 100 and 200) and from
@@ -38,12 +38,13 @@ from messages.types import FLAG_OUTLIER, FLAG_PREDICTED  # noqa: E402
 from nodes.bag.datasets import read_cad60  # noqa: E402
 from nodes.bag.importers import downsample_step  # noqa: E402
 from nodes.bag.sensor_model import KINDS, simulate  # noqa: E402
-from nodes.bvh import bvh_positions_nite15, read_bvh  # noqa: E402
-from nodes.filtering import (PoseFilter, PoseFilterConfig, SkeletonFilter, SkeletonFilterConfig,  # noqa: E402
-                             smooth_offline, variance_window_outliers)
-from nodes.forward_kinematics import global_rotations_positions  # noqa: E402
+from nodes.bag.bvh import bvh_positions_nite15, read_bvh  # noqa: E402
+from nodes.filter import (PoseFilter, PoseFilterConfig, SkeletonFilter, SkeletonFilterConfig,  # noqa: E402
+                          smooth_offline)
+from nodes.rig.forward_kinematics import global_rotations_positions  # noqa: E402
 from nodes.retarget import Retargeter  # noqa: E402
 from nodes.rig import load_rig  # noqa: E402
+from tests.benchmarks.variance_window import variance_window_outliers  # noqa: E402
 from tests.benchmarks.filter_baselines import HOLT_PRESETS, KinectHoltFilter, OneEuroPositions  # noqa: E402
 
 DATA = (REPO / ".." / "shared" / "data").resolve()

@@ -25,8 +25,8 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 
 import messages as msg  # noqa: E402
-from nodes.openni2 import library  # noqa: E402
-from nodes.openni2.device import Sensor, copy_frame, parse_uri  # noqa: E402
+from nodes.sensor import library  # noqa: E402
+from nodes.sensor.device import Sensor, copy_frame, parse_uri  # noqa: E402
 from nodes.runtime.testing import TopicProbe, spawn  # noqa: E402
 
 

@@ -18,8 +18,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 
-from nodes.bvh import bvh_positions_nite15, read_bvh  # noqa: E402
-from nodes.forward_kinematics import global_transforms, skinning_matrices  # noqa: E402
+from nodes.bag.bvh import bvh_positions_nite15, read_bvh  # noqa: E402
+from nodes.rig.forward_kinematics import global_transforms, skinning_matrices  # noqa: E402
 from nodes.retarget import Retargeter  # noqa: E402
 from nodes.rig import load_rig  # noqa: E402
 

@@ -21,7 +21,7 @@ REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 
 from messages.joint_sets import J, NITE15_BONES, NITE15_JOINTS  # noqa: E402
-from nodes.bvh import bvh_positions_nite15, read_bvh  # noqa: E402
+from nodes.bag.bvh import bvh_positions_nite15, read_bvh  # noqa: E402
 from nodes.retarget import Retargeter  # noqa: E402
 from nodes.retarget.constraints import hands_inside_torso  # noqa: E402
 from nodes.rig import load_rig  # noqa: E402

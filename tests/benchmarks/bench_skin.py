@@ -120,8 +120,8 @@ def blender_weights(V, F, heads, tails, parents, scale=1.0):
 
 def mocap_poses(rig, stride):
     """Retargeted poses from every CMU clip: (list of skinning matrices (J,3,4), clip names)."""
-    from nodes.bvh import bvh_positions_nite15, read_bvh
-    from nodes.forward_kinematics import skinning_matrices
+    from nodes.bag.bvh import bvh_positions_nite15, read_bvh
+    from nodes.rig.forward_kinematics import skinning_matrices
     from nodes.retarget.retargeter import retarget_sequence
     mats, names = [], []
     for bvh in sorted((DATA / "mocap" / "cmu").glob("*.bvh")):
@@ -134,8 +134,8 @@ def mocap_poses(rig, stride):
 
 def deformation_distance(V, W_a, W_b, mats):
     """Per-vertex distance between the mesh skinned (LBS, top 4) with W_a and with W_b, all poses."""
-    from nodes.skinning.bone_heat import top_influences
-    from nodes.skinning.lbs import LinearBlendSkinner
+    from nodes.skin.bone_heat import top_influences
+    from nodes.skin.lbs import LinearBlendSkinner
     J = W_a.shape[1]
     sa = LinearBlendSkinner(V, *top_influences(W_a), J)
     sb = LinearBlendSkinner(V, *top_influences(W_b), J)
@@ -151,8 +151,8 @@ def height(rig, V):
 # ----------------------------------------------------------------------------- sections
 
 def bench_weights(args, rig, V, F, mats):
-    from nodes.skinning.bone_heat import bone_heat_weights
-    from nodes.skinning.rig_weights import rig_weights
+    from nodes.skin.bone_heat import bone_heat_weights
+    from nodes.skin.rig_weights import rig_weights
     heads, tails = rig.rest_positions, rig.rest_tails
     artist = rig_weights(rig, "artist", use_cache=False).dense.astype(float)
     times = []
@@ -213,7 +213,7 @@ def bench_weights(args, rig, V, F, mats):
 
 def bench_50k(args, rig, V, F):
     import trimesh
-    from nodes.skinning.bone_heat import bone_heat_weights
+    from nodes.skin.bone_heat import bone_heat_weights
     m = trimesh.Trimesh(V, F, process=False).subdivide()
     V2, F2 = np.asarray(m.vertices), np.asarray(m.faces)
     times = []
@@ -239,9 +239,9 @@ def bench_50k(args, rig, V, F):
 
 def bench_riggedfigure(args):
     from nodes.rig import load_rig
-    from nodes.skinning.bone_heat import bone_heat_weights
-    from nodes.skinning.mesh_cleanup import weld_vertices
-    from nodes.skinning.rig_weights import rig_weights
+    from nodes.skin.bone_heat import bone_heat_weights
+    from nodes.skin.mesh_cleanup import weld_vertices
+    from nodes.skin.rig_weights import rig_weights
     rig = load_rig(REPO / "rigs" / "riggedfigure" / "rig.yaml")
     sw = rig_weights(rig, "heat", use_cache=False)
     V_all, F_all = sw.vertices, sw.faces
@@ -271,12 +271,12 @@ def bench_riggedfigure(args):
 def bench_skinning(rig, meshes, mats, frames=600):
     import trimesh
     from threadpoolctl import threadpool_limits
-    from nodes.forward_kinematics import skinning_matrices
-    from nodes.skinning.bone_heat import top_influences
-    from nodes.skinning.dqs import DualQuaternionSkinner
-    from nodes.skinning.lbs import LinearBlendSkinner
+    from nodes.rig.forward_kinematics import skinning_matrices
+    from nodes.skin.bone_heat import top_influences
+    from nodes.skin.dqs import DualQuaternionSkinner
+    from nodes.skin.lbs import LinearBlendSkinner
     rows = []
-    with threadpool_limits(1):   # as in the skin node (see nodes/skin_node.py)
+    with threadpool_limits(1):   # as in the skin node (see nodes/skin/node.py)
         q = np.tile([1.0, 0, 0, 0], (rig.n_joints, 1))
         fk = []
         for _ in range(frames):
@@ -306,10 +306,10 @@ def bench_skinning(rig, meshes, mats, frames=600):
 def bench_twist(rig, V, F, W):
     import trimesh
     from scipy.spatial.transform import Rotation
-    from nodes.forward_kinematics import skinning_matrices
-    from nodes.skinning.bone_heat import top_influences
-    from nodes.skinning.dqs import DualQuaternionSkinner
-    from nodes.skinning.lbs import LinearBlendSkinner
+    from nodes.rig.forward_kinematics import skinning_matrices
+    from nodes.skin.bone_heat import top_influences
+    from nodes.skin.dqs import DualQuaternionSkinner
+    from nodes.skin.lbs import LinearBlendSkinner
     fore, hand = rig.index("lowerarm.L"), rig.index("hand.L")
     axis = rig.rest_tails[fore] - rig.rest_positions[fore]
     axis /= np.linalg.norm(axis)
@@ -342,9 +342,9 @@ def bench_twist(rig, V, F, W):
 
 def bench_robustness(rig, V, F):
     import trimesh
-    from nodes.skinning.bone_heat import bone_heat_weights
-    from nodes.skinning.mesh_cleanup import face_components, weld_vertices
-    from nodes.skinning.rig_weights import load_mesh
+    from nodes.skin.bone_heat import bone_heat_weights
+    from nodes.skin.mesh_cleanup import face_components, weld_vertices
+    from nodes.skin.rig_weights import load_mesh
     rows = []
 
     def run(name, V_, F_, heads, tails):
@@ -394,7 +394,7 @@ def main(argv=None) -> int:
         print("blender not found (apt-get install blender): Blender columns skipped")
         args.blender = False
     from nodes.rig import load_rig
-    from nodes.skinning.rig_weights import load_mesh
+    from nodes.skin.rig_weights import load_mesh
     print(f"# bench_skin — {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}\n\n{machine()}")
     rig = load_rig(REPO / "rigs" / "makehuman" / "rig.yaml")
     V, F = load_mesh(rig.mesh_path)

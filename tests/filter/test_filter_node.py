@@ -7,8 +7,8 @@ from scipy.spatial.transform import Rotation
 
 import messages as msg
 from messages.joint_sets import J
-from nodes.filter_node import FilterNode
-from nodes.filtering.joint_consistency import unswap
+from nodes.filter.node import FilterNode
+from nodes.filter.joint_consistency import unswap
 from nodes.runtime.testing import TopicProbe, TopicPublisher, spawn, spin_node, wait_until
 
 from .synthetic import angle_between, moving_skeleton

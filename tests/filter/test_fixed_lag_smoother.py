@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from nodes.filtering.fixed_lag_smoother import (FixedLagSmoother, fixed_lag_weights, prediction_weights,
+from nodes.filter.fixed_lag_smoother import (FixedLagSmoother, fixed_lag_weights, prediction_weights,
                                                 smooth_offline)
 
 

@@ -5,7 +5,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from messages.types import FLAG_INVALID_INPUT, FLAG_OUTLIER, FLAG_PREDICTED
-from nodes.filtering import PoseFilter, PoseFilterConfig
+from nodes.filter import PoseFilter, PoseFilterConfig
 
 from .synthetic import angle_between, rotating_joints
 
@@ -39,7 +39,7 @@ def test_noise_is_reduced_and_sign_flips_do_not_matter():
     rng = np.random.default_rng(0)
     truth = rotating_joints(300, 5)
     noise = Rotation.from_rotvec(rng.normal(scale=0.03, size=(300 * 5, 3))).as_quat(scalar_first=True)
-    from nodes.filtering.quaternion_chart import multiply
+    from nodes.filter.quaternion_chart import multiply
     noisy = multiply(truth.reshape(-1, 4), noise).reshape(truth.shape)
     flipped = noisy * np.where(rng.random((300, 5, 1)) < 0.5, -1.0, 1.0)
     root = np.zeros((300, 3))

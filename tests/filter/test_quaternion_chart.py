@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from nodes.filtering import quaternion_chart as qc
+from nodes.filter import quaternion_chart as qc
 
 
 def q_of(r):

@@ -5,8 +5,8 @@ import pytest
 
 from messages.joint_sets import J, NITE15_MIRROR
 from messages.types import FLAG_INVALID_INPUT, FLAG_LOW_CONFIDENCE, FLAG_OUTLIER, FLAG_PREDICTED
-from nodes.filtering import SkeletonFilter, SkeletonFilterConfig
-from nodes.filtering.joint_consistency import detect_swaps, unswap
+from nodes.filter import SkeletonFilter, SkeletonFilterConfig
+from nodes.filter.joint_consistency import detect_swaps, unswap
 
 from .synthetic import moving_skeleton
 
@@ -154,7 +154,7 @@ def test_joints_at_rest_are_smoothed_harder_without_delaying_motion():
 
 
 def test_crossed_limbs_on_the_first_frame_are_uncrossed():
-    from nodes.filtering.joint_consistency import crossed_limbs
+    from nodes.filter.joint_consistency import crossed_limbs
     x = moving_skeleton(1, seed=9)[0]
     from .synthetic import REST
     x = REST.copy()

@@ -3,7 +3,7 @@
 import math
 
 from messages.types import FLAG_GAP, FLAG_INVALID_INPUT
-from nodes.filtering import StreamClock
+from nodes.filter import StreamClock
 
 
 def feed(clock, stamps, seqs=None):

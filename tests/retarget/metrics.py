@@ -1,6 +1,6 @@
 """Measurements of a retarget against ground truth, shared by the tests and bench_retarget_show.
 
-Everything here measures the *character* after forward kinematics (``nodes.forward_kinematics``)
+Everything here measures the *character* after forward kinematics (``nodes.rig.forward_kinematics``)
 against the *source*: BVH joint positions / rotations, or the Kinect input.
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from messages.joint_sets import J, NITE15_BONES, NITE15_JOINTS
-from nodes.bvh import BvhClip, bvh_global_rotations_camera, bvh_local_rotations, performance_start
+from nodes.bag.bvh import BvhClip, bvh_global_rotations_camera, bvh_local_rotations, performance_start
 from nodes.rig import Rig
 
 POINTS = NITE15_JOINTS + ("PELVIS",)

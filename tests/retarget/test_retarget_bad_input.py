@@ -12,7 +12,7 @@ import pytest
 import messages as msg
 from messages.joint_sets import J
 from nodes.retarget import Retargeter
-from nodes.retarget_node import RetargetNode
+from nodes.retarget.node import RetargetNode
 from nodes.rig import load_rig
 from nodes.runtime.testing import TopicProbe, TopicPublisher, spawn, spin_node, wait_until
 

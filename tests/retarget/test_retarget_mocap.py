@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from messages.joint_sets import J, NITE15_BONES
-from nodes.bvh import bvh_positions_nite15, read_bvh
+from nodes.bag.bvh import bvh_positions_nite15, read_bvh
 from nodes.retarget import Retargeter
 from nodes.rig import load_rig
 from tests.retarget.metrics import (TORSO_TRIANGLE, arm_twist_errors, bone_direction_errors,

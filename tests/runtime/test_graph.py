@@ -39,9 +39,9 @@ def pid_gone(pid: int) -> bool:
 
 THREE_NODES = """
     nodes:
-      - {name: talker, node: talker, params: {rate: 100.0}}
-      - {name: relay, node: relay, params: {input: /skeleton, output: /skeleton/relayed}, respawn: true, respawn_delay: 0.2}
-      - {name: listener, node: listener, params: {topic: /skeleton/relayed, every: 50}}
+      - {name: talker, node: "tests.runtime.example_nodes:Talker", params: {rate: 100.0}}
+      - {name: relay, node: "tests.runtime.example_nodes:Relay", params: {input: /skeleton, output: /skeleton/relayed}, respawn: true, respawn_delay: 0.2}
+      - {name: listener, node: "tests.runtime.example_nodes:Listener", params: {topic: /skeleton/relayed, every: 50}}
 """
 
 
@@ -61,7 +61,7 @@ def test_three_node_graph_delivers_in_order_and_late_subscribers_attach(tmp_path
 def test_late_subscriber_receives_latched_message_once(tmp_path):
     launch = write_launch(tmp_path, """
         nodes:
-          - {name: talker, node: talker, params: {topic: /latched, rate: 0.2, latched: true}}
+          - {name: talker, node: "tests.runtime.example_nodes:Talker", params: {topic: /latched, rate: 0.2, latched: true}}
     """, "latched.yaml")
     with spawn(["depthpuppet", "launch", str(launch)]):
         wait_until(lambda: node_pid("talker"), 30, message="talker up")
@@ -124,8 +124,8 @@ def test_ctrl_c_stops_every_process_within_two_seconds(tmp_path):
 def test_failing_required_node_ends_the_launch_non_zero(tmp_path):
     launch = write_launch(tmp_path, """
         nodes:
-          - {name: talker, node: talker, params: {rate: 100.0}}
-          - {name: relay, node: relay, params: {fail_after: 5}, required: true}
+          - {name: talker, node: "tests.runtime.example_nodes:Talker", params: {rate: 100.0}}
+          - {name: relay, node: "tests.runtime.example_nodes:Relay", params: {fail_after: 5}, required: true}
     """)
     with spawn(["depthpuppet", "launch", str(launch)]) as proc:
         code = proc.wait(timeout=30)
@@ -190,7 +190,7 @@ def test_topic_list_info_and_node_list_describe_the_graph(tmp_path):
 def test_repeated_signals_still_stop_a_node_and_the_launcher(tmp_path):
     """A second signal used to arrive while the first was being handled inside Event.set() and
     deadlock the process (a node left behind for good)."""
-    with spawn(["depthpuppet", "run", "talker", "-p", "rate=100"]) as node:
+    with spawn(["depthpuppet", "run", "tests.runtime.example_nodes:Talker", "-p", "rate=100"]) as node:
         wait_until(lambda: node_pid("talker"), 30, message="talker up")
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGINT, signal.SIGTERM):
             node.popen.send_signal(sig)

@@ -9,7 +9,7 @@ import textwrap
 import pytest
 
 from nodes.runtime.discovery import Directory
-from nodes.runtime.errors import UserError
+from nodes.errors import UserError
 from nodes.runtime.launch import load_launch
 
 
@@ -24,20 +24,20 @@ def cli(*args):
 
 
 BAD = {
-    "yaml_syntax": ("nodes:\n  - {name: a, node: talker\n  - b: [\n", r"l\.yaml:\d+: YAML syntax error"),
+    "yaml_syntax": ("nodes:\n  - {name: a, node: 'tests.runtime.example_nodes:Talker'\n  - b: [\n", r"l\.yaml:\d+: YAML syntax error"),
     "unknown_type": ("nodes:\n  - {name: a, node: warpdrive}\n", r"l\.yaml:2: unknown node type 'warpdrive'"),
-    "unknown_param": ("nodes:\n  - name: a\n    node: talker\n    params: {rat: 3}\n",
+    "unknown_param": ("nodes:\n  - name: a\n    node: 'tests.runtime.example_nodes:Talker'\n    params: {rat: 3}\n",
                       r"l\.yaml:4: node 'a': unknown parameter 'rat' \(known: count, latched, rate, topic\)"),
-    "ill_typed_param": ("nodes:\n  - name: a\n    node: talker\n    params:\n      rate: fast\n",
+    "ill_typed_param": ("nodes:\n  - name: a\n    node: 'tests.runtime.example_nodes:Talker'\n    params:\n      rate: fast\n",
                         r"l\.yaml:5: node 'a': parameter 'rate': expected float in \[0.1, 10000.0\], got 'fast'"),
-    "out_of_range": ("nodes:\n  - {name: a, node: talker, params: {rate: -1}}\n", r"parameter 'rate': expected float in"),
+    "out_of_range": ("nodes:\n  - {name: a, node: 'tests.runtime.example_nodes:Talker', params: {rate: -1}}\n", r"parameter 'rate': expected float in"),
     "missing_arg": ("args:\n  bag: {description: the take}\nnodes: []\n",
                     r"l\.yaml:2: arg 'bag' has no default and was not given \(add bag:=VALUE\)"),
-    "undeclared_arg": ("nodes:\n  - {name: a, node: talker, params: {topic: $(arg t)}}\n", r"\$\(arg t\): no such arg"),
-    "duplicate_name": ("nodes:\n  - {name: a, node: talker}\n  - {name: a, node: listener}\n",
+    "undeclared_arg": ("nodes:\n  - {name: a, node: 'tests.runtime.example_nodes:Talker', params: {topic: $(arg t)}}\n", r"\$\(arg t\): no such arg"),
+    "duplicate_name": ("nodes:\n  - {name: a, node: 'tests.runtime.example_nodes:Talker'}\n  - {name: a, node: 'tests.runtime.example_nodes:Listener'}\n",
                        r"l\.yaml:3: duplicate node name 'a' \(first at .*l\.yaml:2\)"),
-    "unknown_key": ("nodes:\n  - {name: a, node: talker, respwan: true}\n", r"unknown node key 'respwan'"),
-    "bad_flag": ("nodes:\n  - {name: a, node: talker, required: maybe}\n", r"'required' must be true or false"),
+    "unknown_key": ("nodes:\n  - {name: a, node: 'tests.runtime.example_nodes:Talker', respwan: true}\n", r"unknown node key 'respwan'"),
+    "bad_flag": ("nodes:\n  - {name: a, node: 'tests.runtime.example_nodes:Talker', required: maybe}\n", r"'required' must be true or false"),
     "not_mapping": ("- a\n- b\n", r"l\.yaml:1: expected a mapping"),
 }
 
@@ -66,12 +66,12 @@ def test_args_overrides_includes_and_typed_substitution(tmp_path):
     write(tmp_path, """
         args: {rate: 30.0, topic: /inner}
         nodes:
-          - {name: talker, node: talker, params: {rate: $(arg rate), topic: $(arg topic)}}
+          - {name: talker, node: 'tests.runtime.example_nodes:Talker', params: {rate: $(arg rate), topic: $(arg topic)}}
     """, "inner.yaml")
     top = write(tmp_path, """
         args: {rate: 10.0}
         nodes:
-          - {name: listener, node: listener, params: {topic: /x}}
+          - {name: listener, node: 'tests.runtime.example_nodes:Listener', params: {topic: /x}}
         include:
           - {file: inner.yaml, args: {topic: /outer}}
     """, "top.yaml")
@@ -97,11 +97,11 @@ def test_shipped_launch_files_validate(repo_root):
 
 
 def test_run_with_bad_parameters_and_unknown_node_fail_cleanly():
-    r = cli("run", "talker", "--param", "rate=abc")
+    r = cli("run", "tests.runtime.example_nodes:Talker", "--param", "rate=abc")
     assert r.returncode == 2 and r.stderr.startswith("depthpuppet: node 'talker': parameter 'rate': expected float")
     r = cli("run", "nosuchnode")
     assert r.returncode == 2 and "unknown node type 'nosuchnode'" in r.stderr and "Traceback" not in r.stderr
-    r = cli("run", "talker", "--param", "rate")
+    r = cli("run", "tests.runtime.example_nodes:Talker", "--param", "rate")
     assert r.returncode == 2 and "'rate' is not key=value" in r.stderr
-    r = cli("run", "talker", "--help-node")
+    r = cli("run", "tests.runtime.example_nodes:Talker", "--help-node")
     assert r.returncode == 0 and "rate: float in [0.1, 10000.0] = 30.0" in r.stdout

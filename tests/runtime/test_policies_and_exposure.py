@@ -31,7 +31,7 @@ class SlowViewer(Node):
 
 
 def test_slow_latest_subscriber_sees_fresh_messages_and_stalls_nobody():
-    with spawn(["depthpuppet", "run", "talker", "-p", "rate=200"]):
+    with spawn(["depthpuppet", "run", "tests.runtime.example_nodes:Talker", "-p", "rate=200"]):
         with TopicProbe("/skeleton", msg.Skeleton, queue=1000) as fast, spin_node(SlowViewer("latest")) as slow:
             wait_until(lambda: len(slow.ages) >= 5, 30, message="slow viewer started")
             fast_before, slow_before = len(fast.received), len(slow.ages)
@@ -92,7 +92,7 @@ def test_tcp_with_curve_keys_carries_messages_and_outsiders_get_nothing(tmp_path
     write_curve_keys(str(keys))
     write_curve_keys(str(other))
     env = {"DEPTHPUPPET_TRANSPORT": "tcp", "DEPTHPUPPET_CURVE_KEYS": str(keys)}
-    with spawn(["depthpuppet", "run", "talker", "-p", "rate=100"], env=env):
+    with spawn(["depthpuppet", "run", "tests.runtime.example_nodes:Talker", "-p", "rate=100"], env=env):
         monkeypatch.setenv("DEPTHPUPPET_CURVE_KEYS", str(keys))
         with TopicProbe("/skeleton", msg.Skeleton) as probe:
             probe.wait_for(10, timeout=20)
@@ -125,7 +125,7 @@ def test_peers_connect_a_subscriber_to_another_graph(tmp_path, monkeypatch):
     """Two graph directories stand for two hosts: the subscriber finds the publisher only
     through DEPTHPUPPET_PEERS, as it would across a network."""
     host_a = tmp_path / "host_a"
-    with spawn(["depthpuppet", "run", "talker", "-p", "rate=100"],
+    with spawn(["depthpuppet", "run", "tests.runtime.example_nodes:Talker", "-p", "rate=100"],
                env={"DEPTHPUPPET_GRAPH_DIR": str(host_a), "DEPTHPUPPET_TRANSPORT": "tcp"}):
         from nodes.runtime.discovery import Directory
         rec = wait_until(lambda: Directory(host_a).records(), 20, message="talker registered")[0]

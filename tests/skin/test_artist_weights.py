@@ -7,9 +7,9 @@ import pytest
 import scipy.sparse as sp
 
 from nodes.rig import load_rig
-from nodes.runtime.errors import UserError
-from nodes.skinning.artist_weights import coarsen_weights, read_gltf_skin, read_mhw
-from nodes.skinning.rig_weights import rig_weights
+from nodes.errors import UserError
+from nodes.skin.artist_weights import coarsen_weights, read_gltf_skin, read_mhw
+from nodes.skin.rig_weights import rig_weights
 
 REPO = Path(__file__).resolve().parents[2]
 

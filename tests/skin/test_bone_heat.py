@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from nodes.skinning.bone_heat import (HEAT_CONSTANT, bone_heat_weights, point_segment_distances,
+from nodes.skin.bone_heat import (HEAT_CONSTANT, bone_heat_weights, point_segment_distances,
                                       top_influences)
 
 from .meshes import box, sphere, tube

@@ -1,7 +1,7 @@
 import numpy as np
 import scipy.sparse as sp
 
-from nodes.skinning.laplacian import cotangent_laplacian, nondegenerate_faces, vertex_areas
+from nodes.skin.laplacian import cotangent_laplacian, nondegenerate_faces, vertex_areas
 
 from .meshes import sphere
 

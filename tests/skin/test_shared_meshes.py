@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from nodes.rig import load_rig
-from nodes.skinning.bone_heat import bone_heat_weights
-from nodes.skinning.rig_weights import load_mesh
+from nodes.skin.bone_heat import bone_heat_weights
+from nodes.skin.rig_weights import load_mesh
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -45,7 +45,7 @@ def test_every_shared_mesh_rigs(shared_data, name):
 
 
 def test_riggedfigure_seam_copies_get_the_same_weights_and_follow_the_artist():
-    from nodes.skinning.rig_weights import rig_weights
+    from nodes.skin.rig_weights import rig_weights
     rig = load_rig(REPO / "rigs" / "riggedfigure" / "rig.yaml")
     heat = rig_weights(rig, "heat", use_cache=False)
     artist = rig_weights(rig, "artist", use_cache=False)

@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 import messages as msg
 from nodes.rig import load_rig
 from nodes.runtime.testing import TopicProbe, TopicPublisher, spawn, spin_node, wait_until
-from nodes.skin_node import SkinNode
+from nodes.skin.node import SkinNode
 
 RIG_DIR = __import__("pathlib").Path(__file__).resolve().parents[2] / "rigs" / "makehuman"
 
@@ -91,7 +91,7 @@ def test_bad_poses_are_counted_and_dropped_and_the_node_keeps_going(rig_copy):
 
 
 def test_second_start_reads_the_weight_cache(rig_copy):
-    from nodes.skinning.rig_weights import cache_path, rig_weights
+    from nodes.skin.rig_weights import cache_path, rig_weights
     rig = load_rig(rig_copy)
     first = rig_weights(rig, "heat")
     assert cache_path(rig, "heat").is_file()

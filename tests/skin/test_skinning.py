@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from nodes.skinning.dqs import DualQuaternionSkinner, matrices_to_dual_quaternions
-from nodes.skinning.lbs import LinearBlendSkinner
+from nodes.skin.dqs import DualQuaternionSkinner, matrices_to_dual_quaternions
+from nodes.skin.lbs import LinearBlendSkinner
 
 from .meshes import tube
 

@@ -1,6 +1,6 @@
 import numpy as np
 
-from nodes.skinning.weight_cache import load_weights, save_weights, weights_key
+from nodes.skin.weight_cache import load_weights, save_weights, weights_key
 
 
 def test_key_changes_with_any_input_and_a_stale_file_is_not_used(tmp_path):

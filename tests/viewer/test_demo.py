@@ -15,7 +15,7 @@ from scipy.ndimage import distance_transform_edt
 import messages as msg
 from nodes.bag.bagfile import BagReader
 from nodes.bag.info import bag_info
-from nodes.forward_kinematics import global_rotations_positions
+from nodes.rig.forward_kinematics import global_rotations_positions
 from nodes.runtime.discovery import Directory
 from nodes.runtime.testing import TopicProbe, spawn, wait_until
 from tests.viewer.helpers import character_mask, project, read_index

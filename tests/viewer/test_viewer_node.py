@@ -13,7 +13,7 @@ from PIL import Image
 import messages as msg
 from nodes.runtime import UserError
 from nodes.runtime.testing import TopicPublisher, spin_node, wait_until
-from nodes.viewer_node import ViewerNode
+from nodes.viewer.node import ViewerNode
 from tests.viewer.helpers import character_mask, read_index
 
 pytestmark = pytest.mark.timeout(120)

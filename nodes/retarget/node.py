@@ -1,0 +1,88 @@
+"""Retarget node: /skeleton (NiTE-15 joint positions) → /pose/raw (the rig's joint rotations).
+
+Publishes ``/pose/raw`` (``messages.Pose``: local rotations in the rig's joint order, root
+translation in the character frame, the source skeleton's stamp) and ``/rig`` (latched). Per-joint
+flags: ``FLAG_INVALID_INPUT`` (NaN / inf / far / all-zero input), ``FLAG_LOW_CONFIDENCE``,
+``FLAG_PREDICTED`` / ``FLAG_HELD`` (what was done about it), ``FLAG_CONSTRAINED`` (joint limit or
+hand pushed out of the torso), ``FLAG_CONTACT`` (foot planted); the frame's ``flags`` is their
+union. Skeletons of another joint set are dropped and counted (``dropped`` in /diagnostics).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+import messages as msg
+from messages.joint_sets import NITE15, NITE15_JOINTS
+from nodes.retarget import METHODS, Retargeter
+from nodes.retarget.input_guard import POLICIES
+from nodes.rig import load_rig
+from nodes.runtime import Node, Parameter, UserError
+from nodes.paths import resolve
+
+
+class RetargetNode(Node):
+    """Turns 15 joint positions into the joint rotations of a character rig (paper §2.1)."""
+
+    parameters = [
+        Parameter("rig", str, "rigs/makehuman/rig.yaml", description="rig file (rigs/*/rig.yaml)"),
+        Parameter("method", str, "absolute", choices=METHODS,
+                  description="absolute: per-frame, drift-free, twist from bend planes; "
+                              "paper: the paper's incremental minimal rotations (eq. 1-2, drifts)"),
+        Parameter("contact_fix", bool, True, description="keep planted feet from sliding"),
+        Parameter("hand_constraint", bool, True, description="push hands out of the torso"),
+        Parameter("joint_limits", bool, True, description="elbow/knee/neck limit cones"),
+        Parameter("min_confidence", float, 0.5, range=(0.0, 1.0),
+                  description="joints below this sensor confidence are treated as low-confidence"),
+        Parameter("low_confidence", str, "predict", choices=POLICIES,
+                  description="what to do with low-confidence joints: predict (constant velocity, "
+                              "then hold), hold, or use the sensor's value (flagged either way)"),
+        Parameter("camera_up", list, [0.0, 1.0, 0.0], description="the up direction in the camera frame"),
+        Parameter("floor_height", str, "auto",
+                  description="camera-frame height of the floor in metres, or auto (estimated from the feet)"),
+    ]
+
+    def setup(self) -> None:
+        p = self.params
+        up = p.camera_up
+        if (len(up) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in up)
+                or not 0 < float(np.linalg.norm(up)) < math.inf):
+            raise UserError(f"node '{self.name}': parameter 'camera_up': expected 3 numbers, not all zero, got {up!r}")
+        floor = None
+        if p.floor_height != "auto":
+            try:
+                floor = float(p.floor_height)
+            except ValueError:
+                floor = math.nan
+            if not math.isfinite(floor):
+                raise UserError(f"node '{self.name}': parameter 'floor_height': expected auto or metres, "
+                                f"got {p.floor_height!r}")
+        self.rig = load_rig(resolve(p.rig, "rig file"))
+        self.retargeter = Retargeter(
+            self.rig, p.method, camera_up=[float(v) for v in up], contact_fix=p.contact_fix,
+            hand_constraint=p.hand_constraint, joint_limits=p.joint_limits, min_confidence=p.min_confidence,
+            low_confidence=p.low_confidence, floor_height=floor)
+        self.pub = self.publisher("/pose/raw", msg.Pose)
+        self.rig_pub = self.publisher("/rig", msg.Rig, latched=True)
+        self.rig_pub.publish(self.rig.to_message())
+        self.subscribe("/skeleton", msg.Skeleton, self.on_skeleton, queue=100)
+        self.dropped = 0
+        self.flagged = 0
+        self.diagnostics_extra.update(rig=self.rig.name, method=p.method, dropped=0, flagged_frames=0)
+        self.log.info("ready: rig %s (%d joints), method %s", self.rig.name, self.rig.n_joints, p.method)
+
+    def on_skeleton(self, m: msg.Skeleton) -> None:
+        if m.joint_set != NITE15 or m.positions.shape != (len(NITE15_JOINTS), 3):
+            self.dropped += 1
+            self.diagnostics_extra["dropped"] = self.dropped
+            if self.dropped == 1 or self.dropped % 100 == 0:
+                self.log.warning("dropped %d skeleton(s): joint set %r with %d joints; expected %s (%d joints)",
+                                 self.dropped, m.joint_set, len(m.positions), NITE15, len(NITE15_JOINTS))
+            return
+        result = self.retargeter.step(m.positions, m.confidence, m.stamp)
+        if result.flags & (msg.FLAG_INVALID_INPUT | msg.FLAG_HELD):
+            self.flagged += 1
+            self.diagnostics_extra["flagged_frames"] = self.flagged
+        self.pub.publish(result.to_message(self.rig.name, m.stamp))
