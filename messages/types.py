@@ -49,6 +49,14 @@ FrameLabel = declare("FrameLabel", 1, [
     Array("joints", "int32", ("K",), doc="indices of the joints affected"),
 ], doc="Ground-truth label of a simulated sensor frame; its stamp equals the Skeleton's.")
 
+FloorPlane = declare("FloorPlane", 1, [
+    Array("normal", "float32", (3,), doc="unit up direction (floor normal), camera frame"),
+    Scalar("offset", "float", doc="d in normal·p + d = 0 for points p on the floor, metres"),
+    Scalar("confidence", "float", 0.0, doc="0..1; 0 = no estimate yet"),
+    Scalar("source", "str", "", doc="depth | skeleton | parameter: what the estimate came from"),
+    Scalar("frame_id", "str", "camera"),
+], doc="The floor plane in the camera frame (latched on /floor; re-published when it changes).")
+
 Pose = declare("Pose", 1, [
     Scalar("rig", "str"),
     Array("rotations", "float32", ("J", 4), doc="local joint rotations, unit quaternions w,x,y,z"),
@@ -86,4 +94,4 @@ Diagnostics = declare("Diagnostics", 1, [
 
 #: Every declared type by name.
 TYPES = {cls.spec.name: cls for cls in (
-    DepthImage, ColorImage, Skeleton, FrameLabel, Pose, Rig, MeshTopology, MeshVertices, Diagnostics)}
+    DepthImage, ColorImage, Skeleton, FrameLabel, FloorPlane, Pose, Rig, MeshTopology, MeshVertices, Diagnostics)}
