@@ -12,7 +12,9 @@ import sys
 from nodes.errors import UserError
 
 #: packages that add verbs: each has ``register(subparsers)``
-VERB_MODULES = ("nodes.bag.cli", "nodes.skin.cli", "nodes.sensor.cli")
+# Modules that add verbs (each has ``register(subparsers)``); a missing one is skipped.
+VERB_MODULES = ("nodes.bag.cli", "nodes.skin.cli", "nodes.sensor.cli", "nodes.rig.cli", "nodes.export.cli",
+                "nodes.tracker.cli")
 
 
 

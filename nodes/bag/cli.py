@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
+
+
+BAG_VERB_MODULES = ("nodes.depth_sim.cli", "nodes.foxglove.cli")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("bag", help="record, play, inspect and import bags (MCAP files)")
-    sub = p.add_subparsers(dest="bag_cmd", required=True, metavar="record|play|info|import")
+    sub = p.add_subparsers(dest="bag_cmd", required=True, metavar="record|play|info|import|…")
 
     r = sub.add_parser("record", help="record topics of the running graph to an MCAP bag")
     r.add_argument("topics", nargs="*", metavar="TOPIC", help="topics to record")
@@ -62,6 +66,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     im.add_argument("--bone-wobble", type=float, default=1.0, help="bvh: bone-length wobble scale (0 = none)")
     im.add_argument("--keep-reference", action="store_true", help="bvh: keep the converter's T-pose frame")
     im.set_defaults(func=_import)
+
+    # other steps add bag verbs (``bag render``, ``bag export``) through ``register_bag(sub)``
+    for name in BAG_VERB_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as e:
+            if e.name and name.startswith(e.name):
+                continue
+            raise
+        module.register_bag(sub)
 
 
 def _record(args) -> int:
