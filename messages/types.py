@@ -57,6 +57,12 @@ FloorPlane = declare("FloorPlane", 1, [
     Scalar("frame_id", "str", "camera"),
 ], doc="The floor plane in the camera frame (latched on /floor; re-published when it changes).")
 
+LabelImage = declare("LabelImage", 1, [
+    Array("labels", "uint8", ("H", "W"), doc="class index per pixel, aligned with the DepthImage of the same stamp"),
+    Scalar("legend", "str_list", doc="class name of each index (e.g. none, floor, wall, head, torso, …)"),
+    Scalar("frame_id", "str", "camera"),
+], doc="Per-pixel labels of a depth frame (the depth simulator's body parts, on /depth/labels).")
+
 Pose = declare("Pose", 1, [
     Scalar("rig", "str"),
     Array("rotations", "float32", ("J", 4), doc="local joint rotations, unit quaternions w,x,y,z"),
@@ -94,4 +100,4 @@ Diagnostics = declare("Diagnostics", 1, [
 
 #: Every declared type by name.
 TYPES = {cls.spec.name: cls for cls in (
-    DepthImage, ColorImage, Skeleton, FrameLabel, FloorPlane, Pose, Rig, MeshTopology, MeshVertices, Diagnostics)}
+    DepthImage, ColorImage, Skeleton, FrameLabel, FloorPlane, LabelImage, Pose, Rig, MeshTopology, MeshVertices, Diagnostics)}
