@@ -72,6 +72,7 @@ class Body:
         head_h = float(rig.landmarks["HEAD"].position @ rig.up)
         hair = (self.face_labels == body_parts.LABEL["head"]) & (centroid_h > head_h + HAIR_ABOVE_HEAD_M)
         self.face_dropout = np.where(hair, HAIR_DROPOUT, 0.0).astype(np.float32)
+        self.closed = _closed_outward(self.rest_vertices, self.faces)   # back faces may be culled
         self.identity = np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (rig.n_joints, 1))
 
     @property
@@ -110,3 +111,11 @@ class Body:
         R, t = transform
         return PosedBody((posed.vertices @ R.T.astype(np.float32) + t.astype(np.float32)).astype(np.float32),
                          posed.joints @ R.T + t)
+
+
+def _closed_outward(vertices: np.ndarray, faces: np.ndarray) -> bool:
+    """A closed surface (after merging seam vertices) wound counter-clockwise seen from outside:
+    then no back face can ever be seen and the rasterizer may skip them."""
+    import trimesh
+    m = trimesh.Trimesh(vertices, faces, process=True)
+    return bool(m.is_watertight and m.is_winding_consistent and m.volume > 0)

@@ -35,6 +35,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numba import njit
 
 from nodes.errors import UserError
 
@@ -170,17 +171,26 @@ class KinectV1:
 
         Disparity noise and 1/8 px rounding, then the range limits; ``rng=None`` rounds without
         noise (the quantisation alone)."""
-        z = np.asarray(depth_m, dtype=np.float32)
-        valid = np.isfinite(z) & (z > 0)
-        fb = np.float32(self.native_focal * self.baseline)
-        d = np.divide(fb, z, out=np.zeros(z.shape, np.float32), where=valid)
-        if rng is not None:
-            d += rng.standard_normal(z.shape, dtype=np.float32) * np.float32(self.disparity_sigma_px)
-        levels = np.rint(d * np.float32(1.0 / self.disparity_step))
-        valid &= levels > 0
-        zq = np.divide(fb * np.float32(1000.0), levels * np.float32(self.disparity_step),
-                       out=np.zeros(z.shape, np.float32), where=valid)
-        valid &= (zq >= self.min_range * 1000.0) & (zq <= self.max_range * 1000.0)
-        out = np.zeros(z.shape, dtype=np.uint16)
-        out[valid] = np.rint(zq[valid]).astype(np.uint16)
+        z = np.ascontiguousarray(depth_m, dtype=np.float32)
+        gauss = (rng.standard_normal(z.shape, dtype=np.float32) * np.float32(self.disparity_sigma_px)
+                 if rng is not None else np.zeros(z.shape, np.float32))
+        out = np.empty(z.shape, dtype=np.uint16)
+        _measure(z.ravel(), gauss.ravel(), self.native_focal * self.baseline, self.disparity_step,
+                 self.min_range * 1000.0, self.max_range * 1000.0, out.ravel())
         return out
+
+
+@njit(cache=True, nogil=True)
+def _measure(z, gauss, fb, step, min_mm, max_mm, out):
+    """Disparity f·b/z plus noise, rounded to ``step``, back to depth in whole mm (0 = none)."""
+    for i in range(z.shape[0]):
+        out[i] = 0
+        zi = z[i]
+        if not (zi > 0.0) or not np.isfinite(zi):
+            continue
+        k = np.rint((fb / zi + gauss[i]) / step)
+        if k <= 0:
+            continue
+        mm = fb * 1000.0 / (k * step)
+        if min_mm <= mm <= max_mm:
+            out[i] = np.uint16(np.rint(mm))

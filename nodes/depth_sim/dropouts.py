@@ -16,23 +16,38 @@ of the simulator, each a plain function of the ideal frame and a random generato
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 __all__ = ["depth_edges", "edge_mask", "incidence_mask", "hole_mask", "probability_mask"]
 
 
 def depth_edges(z: np.ndarray, jump_m: float = 0.05, jump_rel: float = 0.02) -> np.ndarray:
-    """(H, W) bool: pixels whose 4-neighbourhood holds a depth more than max(jump_m, jump_rel·z)
-    away (either side of the edge); missing depth (inf) counts as far."""
-    zz = np.where(np.isfinite(z), z, 1e4).astype(np.float32)
-    thr = np.maximum(np.float32(jump_m), np.float32(jump_rel) * np.minimum(zz, 20.0))
-    edge = np.zeros(z.shape, dtype=bool)
-    dv = np.abs(zz[1:] - zz[:-1]) > np.minimum(thr[1:], thr[:-1])
-    dh = np.abs(zz[:, 1:] - zz[:, :-1]) > np.minimum(thr[:, 1:], thr[:, :-1])
-    edge[1:] |= dv
-    edge[:-1] |= dv
-    edge[:, 1:] |= dh
-    edge[:, :-1] |= dh
-    return edge & np.isfinite(z)
+    """(H, W) bool: pixels with depth whose 4-neighbourhood holds a depth more than
+    max(jump_m, jump_rel·z) away (either side of the edge, the nearer z deciding); missing depth
+    (inf) counts as far."""
+    out = np.zeros(z.shape, dtype=np.bool_)
+    _edges(np.ascontiguousarray(z, dtype=np.float32), float(jump_m), float(jump_rel), out)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _edges(z, jump_m, jump_rel, out):
+    H, W = z.shape
+    for i in range(H):
+        for j in range(W):
+            a = z[i, j]
+            if not np.isfinite(a):
+                continue
+            for di, dj in ((1, 0), (0, 1)):
+                ii, jj = i + di, j + dj
+                if ii >= H or jj >= W:
+                    continue
+                b = z[ii, jj]
+                near = min(a, b)
+                if abs(b - a) > max(jump_m, jump_rel * near) or not np.isfinite(b):
+                    out[i, j] = True
+                    if np.isfinite(b):
+                        out[ii, jj] = True
 
 
 def _sample(candidates: np.ndarray, p, rng: np.random.Generator) -> np.ndarray:

@@ -43,12 +43,13 @@ def _lookup(points, zmap, bx, by, bz, fx, fy, cx, cy, s, tolerance, out):
 
 
 def shadowed(points_camera: np.ndarray, vertices_camera: np.ndarray, faces: np.ndarray, camera,
-             supersample: int = 2, tolerance: float = 0.03) -> np.ndarray:
+             supersample: int = 2, tolerance: float = 0.03, cull_back_faces: bool = False) -> np.ndarray:
     """(H, W) bool: which of the (H, W, 3) camera-frame points (z = 0: none) the projector does
     not light."""
     b = camera.projector_origin()
     zmap, _ = rasterize(np.asarray(vertices_camera, dtype=np.float64) - b, faces, camera.width,
-                        camera.height_px, camera.fx, camera.fy, camera.cx, camera.cy, supersample)
+                        camera.height_px, camera.fx, camera.fy, camera.cx, camera.cy, supersample,
+                        cull_back_faces=cull_back_faces)
     pts = np.ascontiguousarray(points_camera, dtype=np.float32)
     out = np.empty(pts.shape[:2], dtype=np.bool_)
     _lookup(pts, zmap, float(b[0]), float(b[1]), float(b[2]), camera.fx, camera.fy, camera.cx, camera.cy,

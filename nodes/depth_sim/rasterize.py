@@ -25,9 +25,12 @@ from numba import njit
 
 __all__ = ["rasterize"]
 
+#: Sign of a front-facing (counter-clockwise from outside) triangle's screen-space area here.
+CULL_SIGN = -1.0
+
 
 @njit(cache=True, nogil=True)
-def _raster(us, vs, zs, faces, zbuf, tri, near):
+def _raster(us, vs, zs, faces, zbuf, tri, near, cull):
     H, W = zbuf.shape
     for f in range(faces.shape[0]):
         a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
@@ -36,7 +39,7 @@ def _raster(us, vs, zs, faces, zbuf, tri, near):
             continue
         ua, va, ub, vb, uc, vc = us[a], vs[a], us[b], vs[b], us[c], vs[c]
         area = (ub - ua) * (vc - va) - (vb - va) * (uc - ua)
-        if area == 0.0:
+        if area == 0.0 or area * cull < 0.0:
             continue
         j0 = max(int(np.ceil(min(ua, ub, uc))), 0)
         j1 = min(int(np.floor(max(ua, ub, uc))), W - 1)
@@ -62,8 +65,11 @@ def _raster(us, vs, zs, faces, zbuf, tri, near):
 
 def rasterize(points_camera: np.ndarray, faces: np.ndarray, width: int, height: int,
               fx: float, fy: float, cx: float, cy: float, supersample: int = 1,
-              near: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
-    """Depth (H·s, W·s) float32 (+inf = no surface) and triangle index (H·s, W·s) int32 (−1)."""
+              near: float = 0.05, cull_back_faces: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Depth (H·s, W·s) float32 (+inf = no surface) and triangle index (H·s, W·s) int32 (−1).
+
+    ``cull_back_faces``: skip triangles facing away from the camera — exact, and about half the
+    work, for a closed mesh whose triangles wind counter-clockwise seen from outside."""
     p = np.asarray(points_camera, dtype=np.float64)
     s = int(supersample)
     z = p[:, 2]
@@ -72,8 +78,9 @@ def rasterize(points_camera: np.ndarray, faces: np.ndarray, width: int, height: 
         v = cy - fy * p[:, 1] / z
     us = (u + 0.5) * s - 0.5
     vs = (v + 0.5) * s - 0.5
-    zbuf = np.full((height * s, width * s), np.inf, dtype=np.float64)
+    zbuf = np.full((height * s, width * s), np.inf, dtype=np.float32)
     tri = np.full((height * s, width * s), -1, dtype=np.int32)
     _raster(np.ascontiguousarray(us), np.ascontiguousarray(vs), np.ascontiguousarray(z),
-            np.ascontiguousarray(faces, dtype=np.int32), zbuf, tri, float(near))
-    return zbuf.astype(np.float32), tri
+            np.ascontiguousarray(faces, dtype=np.int32), zbuf, tri, float(near),
+            CULL_SIGN if cull_back_faces else 0.0)
+    return zbuf, tri

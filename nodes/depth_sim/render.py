@@ -20,6 +20,7 @@ pixel looks at, also where the sensor lost it; mask with ``depth > 0`` for what 
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -125,14 +126,18 @@ def _composite(zb, tb, oi, oj, s, P, faces, face_labels, fx, fy, cx, cy, planes,
 
 def render_ideal(vertices_world: np.ndarray, faces: np.ndarray, face_labels: np.ndarray, camera: KinectV1,
                  room: Room = Room(), rng: np.random.Generator | None = None, *, supersample: int = 2,
-                 shadow: bool = True) -> IdealFrame:
-    """The noise-free frame (see the module docstring). ``vertices_world`` may be empty (no body)."""
+                 shadow: bool = True, timings: dict | None = None, cull_back_faces: bool = False) -> IdealFrame:
+    """The noise-free frame (see the module docstring). ``vertices_world`` may be empty (no body).
+    ``timings`` (a dict) receives the ms of each stage: raster, composite, shadow.
+    ``cull_back_faces`` for a closed, outward-wound mesh (:attr:`Body.closed`): half the raster work."""
+    t0 = time.perf_counter()
     H, W = camera.shape
     P = camera.to_camera(np.asarray(vertices_world, dtype=np.float64).reshape(-1, 3))
     faces = np.ascontiguousarray(faces, dtype=np.int32).reshape(-1, 3)
     s = supersample if rng is not None else 1
     if len(faces) and len(P):
-        zb, tb = rasterize(P, faces, W, H, camera.fx, camera.fy, camera.cx, camera.cy, s)
+        zb, tb = rasterize(P, faces, W, H, camera.fx, camera.fy, camera.cx, camera.cy, s,
+                           cull_back_faces=cull_back_faces)
     else:
         zb, tb = np.full((H * s, W * s), np.inf, np.float32), np.full((H * s, W * s), -1, np.int32)
     if s > 1:
@@ -149,6 +154,7 @@ def render_ideal(vertices_world: np.ndarray, faces: np.ndarray, face_labels: np.
         # world z = wall  <=>  R[2]·p + t_z − wall = 0 in the camera frame
         planes.append([*camera.R[2], float(camera.t[2] - room.wall)])
         plane_labels.append(body_parts.WALL)
+    t1 = time.perf_counter()
     depth = np.empty((H, W), np.float32)
     labels = np.empty((H, W), np.uint8)
     cos = np.empty((H, W), np.float32)
@@ -157,23 +163,29 @@ def render_ideal(vertices_world: np.ndarray, faces: np.ndarray, face_labels: np.
     _composite(zb, tb, oi, oj, s, P, faces, np.ascontiguousarray(face_labels, dtype=np.uint8).reshape(-1),
                camera.fx, camera.fy, camera.cx, camera.cy, np.array(planes, dtype=np.float64).reshape(-1, 4),
                np.array(plane_labels, dtype=np.uint8), depth, labels, cos, tri, points)
+    t2 = time.perf_counter()
     lit = np.ones((H, W), dtype=bool)
     if shadow and len(faces) and len(P):
-        lit = ~shadowed(points, P, faces, camera)
+        lit = ~shadowed(points, P, faces, camera, cull_back_faces=cull_back_faces)
+    if timings is not None:
+        t3 = time.perf_counter()
+        timings.update(raster=(t1 - t0) * 1e3, composite=(t2 - t1) * 1e3, shadow=(t3 - t2) * 1e3)
     return IdealFrame(depth, labels, cos, tri, points, lit)
 
 
 def render_frame(vertices_world: np.ndarray, faces: np.ndarray, face_labels: np.ndarray, camera: KinectV1,
                  rng: np.random.Generator, *, room: Room = Room(), artifacts: Artifacts = Artifacts(),
-                 face_dropout: np.ndarray | None = None, ideal_out: list | None = None
-                 ) -> tuple[np.ndarray, np.ndarray]:
+                 face_dropout: np.ndarray | None = None, ideal_out: list | None = None,
+                 timings: dict | None = None, cull_back_faces: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """(H, W) uint16 depth in mm (0 = no reading) and (H, W) uint8 labels of one frame.
 
     ``face_dropout`` (F,) float: per-triangle probability that the sensor gets nothing back
-    (IR-absorbing hair or cloth). ``ideal_out``: a list that receives the :class:`IdealFrame`."""
+    (IR-absorbing hair or cloth). ``ideal_out``: a list that receives the :class:`IdealFrame`.
+    ``timings`` (a dict) receives the ms of each stage (raster, composite, shadow, dropouts, noise)."""
     a = artifacts
     ideal = render_ideal(vertices_world, faces, face_labels, camera, room, rng if a.jitter else None,
-                         shadow=a.shadow)
+                         shadow=a.shadow, timings=timings, cull_back_faces=cull_back_faces)
+    t0 = time.perf_counter()
     if ideal_out is not None:
         ideal_out.append(ideal)
     z = ideal.depth
@@ -192,5 +204,8 @@ def render_frame(vertices_world: np.ndarray, faces: np.ndarray, face_labels: np.
         p[hit] = np.asarray(face_dropout, dtype=np.float32)[tri[hit]]
         lost |= probability_mask(p, rng)
     z = np.where(lost, np.inf, z)
+    t1 = time.perf_counter()
     depth = camera.noise(z, rng if a.noise else None)
+    if timings is not None:
+        timings.update(dropouts=(t1 - t0) * 1e3, noise=(time.perf_counter() - t1) * 1e3)
     return depth, ideal.labels

@@ -96,12 +96,14 @@ class Simulator:
         posed = self.body.to_world(self.body.pose(m.rotations[i], m.root_translation[i]), self.transform)
         t1 = time.perf_counter()
         rng = np.random.default_rng([self.seed, seed_offset, i])
+        stages: dict = {}
         depth, labels = render_frame(posed.vertices, self.body.faces, self.body.face_labels, cam, rng,
-                                     room=self.room, artifacts=self.artifacts, face_dropout=self.body.face_dropout)
+                                     room=self.room, artifacts=self.artifacts, face_dropout=self.body.face_dropout,
+                                     timings=stages, cull_back_faces=self.body.closed)
         t2 = time.perf_counter()
         truth_w = self.truth_world[i]
         return SimFrame(i, float(m.stamps[i]), depth, labels, cam.to_camera(truth_w), truth_w, posed.vertices,
-                        {"skin": (t1 - t0) * 1e3, "render": (t2 - t1) * 1e3, "total": (t2 - t0) * 1e3})
+                        {"skin": (t1 - t0) * 1e3, **stages, "render": (t2 - t1) * 1e3, "total": (t2 - t0) * 1e3})
 
     def __iter__(self) -> Iterator[SimFrame]:
         for i in range(len(self)):

@@ -137,3 +137,15 @@ def test_kinect_artifacts_lose_edges_and_holes_but_keep_most_of_the_body():
     from nodes.depth_sim.dropouts import depth_edges
     edges = depth_edges(ideal[0].depth)
     assert (depth[edges] == 0).mean() > 3 * (depth[~edges & on_body] == 0).mean()   # losses concentrate on edges
+
+
+@pytest.mark.parametrize("rig", ["makehuman", "riggedfigure"])
+def test_back_face_culling_changes_nothing_on_the_closed_bodies(rig):
+    from nodes.depth_sim.body import Body
+    body = Body(f"rigs/{rig}/rig.yaml")
+    assert body.closed
+    cam = KinectV1.create("320x240")
+    posed = body.to_world(body.pose(), body.world_transform((0.3, 0.0, 2.0)))
+    a = render_ideal(posed.vertices, body.faces, body.face_labels, cam, Room())
+    b = render_ideal(posed.vertices, body.faces, body.face_labels, cam, Room(), cull_back_faces=True)
+    assert np.array_equal(a.depth, b.depth) and np.array_equal(a.labels, b.labels) and np.array_equal(a.lit, b.lit)
