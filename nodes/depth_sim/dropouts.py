@@ -8,9 +8,8 @@ of the simulator, each a plain function of the ideal frame and a random generato
 * :func:`incidence_mask` — surfaces seen at a grazing angle return too little of the pattern:
   the loss probability rises linearly from 0 at ``start_deg`` to 1 at ``end_deg`` between the
   viewing ray and the surface normal (the far floor, the sides of the body).
-* :func:`hole_mask` — blobs of missing data where the surface absorbs IR (hair, dark cloth): a
-  coarse white-noise field, smoothed, thresholded at its ``fraction`` quantile and upsampled, so
-  holes come as blobs of ≈ ``size_px`` pixels, not salt-and-pepper.
+* :func:`hole_mask` — blobs of missing data where the surface absorbs IR (dark cloth, shiny
+  spots): random discs covering a ``fraction`` of the body, not salt-and-pepper.
 """
 
 from __future__ import annotations
@@ -82,18 +81,38 @@ def probability_mask(p: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 
 def hole_mask(shape: tuple[int, int], rng: np.random.Generator, fraction: float = 0.01,
-              size_px: int = 4) -> np.ndarray:
-    """(H, W) bool: blobs covering about ``fraction`` of the image."""
+              size_px: float = 2.0, region: np.ndarray | None = None) -> np.ndarray:
+    """(H, W) bool: round blobs (radius ≈ ``size_px``, random) covering about ``fraction`` of
+    ``region`` (default: the whole image)."""
     H, W = shape
+    out = np.zeros(shape, dtype=bool)
     if fraction <= 0:
-        return np.zeros(shape, dtype=bool)
-    s = max(int(size_px), 1)
-    h, w = -(-H // s) + 2, -(-W // s) + 2
-    f = rng.random((h, w), dtype=np.float32)
-    f = (f[:-2, :-2] + f[1:-1, :-2] + f[2:, :-2] + f[:-2, 1:-1] + 4 * f[1:-1, 1:-1] + f[2:, 1:-1]
-         + f[:-2, 2:] + f[1:-1, 2:] + f[2:, 2:])
-    coarse = f < np.quantile(f, fraction)
-    oi, oj = rng.integers(0, s, size=2)
-    full = np.repeat(np.repeat(coarse, s, axis=0), s, axis=1)
-    full = np.pad(full, ((s, s), (s, s)))[s - oi + s // 2: s - oi + s // 2 + H, s - oj + s // 2: s - oj + s // 2 + W]
-    return full
+        return out
+    area = float(region.sum()) if region is not None else float(H * W)
+    if area == 0:
+        return out
+    # radii size·U(0.6, 1.6): E[radius²] = 1.293·size²
+    n = rng.poisson(fraction * area / (np.pi * 1.293 * size_px ** 2))
+    if n == 0:
+        return out
+    radius = size_px * rng.uniform(0.6, 1.6, size=n)
+    if region is not None:
+        idx = np.flatnonzero(region)
+        centres = idx[rng.integers(0, len(idx), size=n)]
+        ci, cj = np.divmod(centres, W)
+    else:
+        ci, cj = rng.integers(0, H, size=n), rng.integers(0, W, size=n)
+    _discs(out, ci.astype(np.int64), cj.astype(np.int64), radius)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _discs(out, ci, cj, radius):
+    H, W = out.shape
+    for k in range(ci.shape[0]):
+        r = radius[k]
+        ri = int(np.ceil(r))
+        for i in range(max(ci[k] - ri, 0), min(ci[k] + ri + 1, H)):
+            for j in range(max(cj[k] - ri, 0), min(cj[k] + ri + 1, W)):
+                if (i - ci[k]) ** 2 + (j - cj[k]) ** 2 <= r * r:
+                    out[i, j] = True

@@ -9,9 +9,11 @@ random one of ``supersample²`` sub-pixel positions (the sensor's lateral jitter
 px = ±0.5 native px at 320×240, ±0.25 px at 640×480); without one, through the pixel's own
 coordinates (exact, for tests).
 
-:func:`render_frame` adds what the sensor does (:class:`Artifacts`): IR shadow, edge dropouts,
-grazing-angle loss, IR-absorbing holes (blobs, and per-triangle loss such as hair), then
-:meth:`KinectV1.noise` (disparity noise, 1/8 px quantisation, range). It returns the
+:func:`render_frame` adds what the sensor does (:class:`Artifacts`): IR shadow, grazing-angle
+loss, IR-absorbing holes (blobs, and per-triangle loss such as hair), then the correlation
+window (:mod:`.correlation_window`: rounded silhouettes, merged fingers, isolated losses
+filled), frayed edges (:func:`.dropouts.edge_mask`), and :meth:`KinectV1.noise` (disparity
+noise, 1/8 px quantisation, range). It returns the
 ``uint16`` depth in mm (0 = no reading) and the ``uint8`` labels of the *ideal* surface (what the
 pixel looks at, also where the sensor lost it; mask with ``depth > 0`` for what it measured).
 
@@ -28,6 +30,7 @@ from numba import njit
 
 from . import body_parts
 from .camera import KinectV1
+from .correlation_window import window_median
 from .dropouts import edge_mask, hole_mask, incidence_mask, probability_mask
 from .ir_shadow import shadowed
 from .rasterize import rasterize
@@ -50,17 +53,18 @@ class Artifacts:
 
     jitter: bool = True
     shadow: bool = True
-    edge_dropout: float = 0.35        # probability of losing a pixel beside a depth jump
+    window_native_px: float = 5.0     # correlation window (native px): 3×3 median at 320×240, 5×5 at 640×480
+    edge_dropout: float = 0.08        # probability of losing a pixel beside a depth jump (after the window)
     edge_jump_m: float = 0.05
     incidence_start_deg: float = 75.0
     incidence_end_deg: float = 88.0
-    hole_fraction: float = 0.02       # of the body's pixels lost to IR-absorbing blobs
-    hole_size_px: int = 3             # blob size at 320×240 (doubled at 640×480)
+    hole_fraction: float = 0.004      # of the body's pixels in IR-absorbing blobs (before the window)
+    hole_size_px: float = 1.5         # blob radius at 320×240 (doubled at 640×480)
     noise: bool = True                # axial (disparity) noise; quantisation is always applied
 
     @classmethod
     def none(cls) -> "Artifacts":
-        return cls(jitter=False, shadow=False, edge_dropout=0.0, incidence_start_deg=90.0,
+        return cls(jitter=False, shadow=False, window_native_px=0.0, edge_dropout=0.0, incidence_start_deg=90.0,
                    incidence_end_deg=91.0, hole_fraction=0.0, noise=False)
 
 
@@ -189,20 +193,25 @@ def render_frame(vertices_world: np.ndarray, faces: np.ndarray, face_labels: np.
     if ideal_out is not None:
         ideal_out.append(ideal)
     z = ideal.depth
+    # what the projector does not light or the surface does not return, before the window
     lost = ~ideal.lit
-    lost |= edge_mask(z, rng, a.edge_dropout, a.edge_jump_m)
     if a.incidence_start_deg < 90.0:
         lost |= incidence_mask(ideal.cos_incidence, rng, a.incidence_start_deg, a.incidence_end_deg)
     body = ideal.labels >= body_parts.BODY
+    scale = camera.width / 320.0
     if a.hole_fraction > 0 and body.any():
-        scale = max(1, int(round(camera.width / 320)))
-        lost |= body & hole_mask(z.shape, rng, a.hole_fraction, a.hole_size_px * scale)
+        lost |= hole_mask(z.shape, rng, a.hole_fraction, a.hole_size_px * scale, region=body)
     if face_dropout is not None:
         tri = ideal.triangle
         hit = tri >= 0
         p = np.zeros(z.shape, dtype=np.float32)
         p[hit] = np.asarray(face_dropout, dtype=np.float32)[tri[hit]]
         lost |= probability_mask(p, rng)
+    z = np.where(lost, np.float32(np.inf), z)
+    radius = int(round((a.window_native_px / camera.binning - 1.0) / 2.0))
+    if radius > 0:
+        z = window_median(z, radius)
+    lost = edge_mask(z, rng, a.edge_dropout, a.edge_jump_m)
     z = np.where(lost, np.inf, z)
     t1 = time.perf_counter()
     depth = camera.noise(z, rng if a.noise else None)

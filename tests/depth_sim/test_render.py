@@ -14,7 +14,7 @@ from nodes.depth_sim.camera import KinectV1
 from nodes.depth_sim.render import Artifacts, Room, render_frame, render_ideal
 
 NO_BODY = (np.zeros((0, 3)), np.zeros((0, 3), np.int32), np.zeros(0, np.uint8))
-ONLY_SHADOW = Artifacts(jitter=False, shadow=True, edge_dropout=0.0, incidence_start_deg=90.0, incidence_end_deg=91.0,
+ONLY_SHADOW = Artifacts(jitter=False, shadow=True, window_native_px=0.0, edge_dropout=0.0, incidence_start_deg=90.0, incidence_end_deg=91.0,
                         hole_fraction=0.0, noise=False)
 
 
@@ -149,3 +149,16 @@ def test_back_face_culling_changes_nothing_on_the_closed_bodies(rig):
     a = render_ideal(posed.vertices, body.faces, body.face_labels, cam, Room())
     b = render_ideal(posed.vertices, body.faces, body.face_labels, cam, Room(), cull_back_faces=True)
     assert np.array_equal(a.depth, b.depth) and np.array_equal(a.labels, b.labels) and np.array_equal(a.lit, b.lit)
+
+
+def test_correlation_window_rounds_silhouettes_and_fills_isolated_losses():
+    from nodes.depth_sim.correlation_window import window_median
+    z = np.full((40, 40), np.inf, np.float32)
+    z[10:30, 10:30] = 2.0                    # a square
+    z[20, 20] = np.inf                       # one lost pixel inside: filled
+    z[5, 5:35] = 1.5                         # a one-pixel-thin line: gone (no window sees it mostly)
+    z[12:16, 24:28] = np.inf                 # a 4x4 hole: kept (smaller)
+    out = window_median(z, 1)
+    assert out[20, 20] == 2.0 and not np.isfinite(out[5, 5:35]).any()
+    assert not np.isfinite(out[13:15, 25:27]).any()
+    assert not np.isfinite(out[10, 10]) and out[10, 15] == 2.0     # the corner is rounded off, the side kept

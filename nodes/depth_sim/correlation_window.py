@@ -1,0 +1,54 @@
+"""The Kinect's correlation window as a median filter on depth (the depth a block matcher reports
+is the one most of its window agrees on).
+
+A PrimeSense sensor finds each pixel's disparity by matching a window of the IR dot pattern
+(≈ 9×9 native pixels; Khoshelham & Oude Elberink 2012; Konolige & Mihelich, "Technical
+description of Kinect calibration", ROS wiki 2011). Consequences seen in real frames
+(``shared/data/depth/skeltrack``): silhouettes are rounded and never a pixel thin, fingers merge
+into a blob, isolated lost pixels are filled while clustered ones stay holes, and there are few
+mixed ("flying") depths at edges. :func:`window_median` reproduces that with a median over a
+(2r+1)² window in which "no reading" counts as farther than any depth: a pixel keeps a surface
+when most of its window sees one, and gets the middle depth of what the window sees.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["window_median"]
+
+
+@njit(cache=True, nogil=True)
+def _median(z, r, out):
+    H, W = z.shape
+    n = (2 * r + 1) * (2 * r + 1)
+    buf = np.empty(n, dtype=np.float32)
+    for i in range(H):
+        for j in range(W):
+            k = 0
+            for ii in range(i - r, i + r + 1):
+                for jj in range(j - r, j + r + 1):
+                    if 0 <= ii < H and 0 <= jj < W:
+                        v = z[ii, jj]
+                    else:
+                        v = z[i, j]
+                    # insertion sort into buf[:k]
+                    m = k
+                    while m > 0 and buf[m - 1] > v:
+                        buf[m] = buf[m - 1]
+                        m -= 1
+                    buf[m] = v
+                    k += 1
+            out[i, j] = buf[k // 2]
+
+
+def window_median(depth: np.ndarray, radius: int) -> np.ndarray:
+    """(H, W) float32 median of each (2·radius+1)² window; +inf (no reading) sorts last."""
+    z = np.ascontiguousarray(depth, dtype=np.float32)
+    if radius <= 0:
+        return z.copy()
+    z = np.where(np.isnan(z), np.inf, z).astype(np.float32)
+    out = np.empty_like(z)
+    _median(z, int(radius), out)
+    return out
