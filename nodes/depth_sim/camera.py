@@ -25,7 +25,7 @@ Kinect depth data", Sensors 2012; Smisek, Jancosek & Pajdla, "3D with Kinect", I
   (0, height, 0) looking along +z when not pitched, +x to its left (right-handed, like the camera
   frame). ``p_world = R·p_camera + t`` (:meth:`KinectV1.to_world`, :meth:`KinectV1.to_camera`).
 
-``KinectV1.create("320x240", height=1.0, pitch_deg=4.0)`` builds one; :meth:`KinectV1.noise`
+``KinectV1.create("320x240", height=1.0, pitch_deg=3.0)`` builds one; :meth:`KinectV1.noise`
 turns ideal depth (metres) into what the sensor reports (uint16 mm, 0 = no reading).
 """
 
@@ -73,7 +73,7 @@ class KinectV1:
     cx: float = 160.0
     cy: float = 120.0
     height: float = 1.0              # camera above the floor (m)
-    pitch_deg: float = 4.0           # looking down (+) or up (−)
+    pitch_deg: float = 3.0           # looking down (+) or up (−)
     x: float = 0.0                   # sideways position in the world (m, + = the camera's left)
     native_focal: float = NATIVE_FOCAL_PX
     baseline: float = BASELINE_M
@@ -93,7 +93,7 @@ class KinectV1:
         object.__setattr__(self, "t", np.array([self.x, self.height, 0.0]))
 
     @classmethod
-    def create(cls, resolution: str = "320x240", *, height: float = 1.0, pitch_deg: float = 4.0,
+    def create(cls, resolution: str = "320x240", *, height: float = 1.0, pitch_deg: float = 3.0,
                **overrides) -> "KinectV1":
         """A camera at one of :data:`RESOLUTIONS`; raises :class:`UserError` for bad values."""
         w, h, f = parse_resolution(resolution)

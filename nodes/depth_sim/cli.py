@@ -25,9 +25,11 @@ def register_bag(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--resolution", default="320x240", choices=tuple(RESOLUTIONS))
     r.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
     r.add_argument("--rate", type=float, default=30.0, help="frames per second (default 30)")
-    r.add_argument("--distance", type=float, default=2.5, help="performer's mean distance from the camera (m)")
+    r.add_argument("--distance", type=float, default=2.8, help="performer's mean distance from the camera (m)")
+    r.add_argument("--play-area", type=float, default=0.5,
+                   help="keep the clip's slow travel within this many m of that spot (0 = as captured)")
     r.add_argument("--camera-height", type=float, default=1.0, help="camera above the floor (m)")
-    r.add_argument("--camera-pitch", type=float, default=4.0, help="camera tilt down (degrees)")
+    r.add_argument("--camera-pitch", type=float, default=3.0, help="camera tilt down (degrees)")
     r.add_argument("--wall-gap", type=float, default=1.5, help="back wall behind the performer (m); 0 = none")
     r.add_argument("--sensor-model", choices=("kinect", "ideal"), default="kinect")
     r.add_argument("--weights", choices=WEIGHTS, default="auto", help="skin weights")
@@ -62,6 +64,7 @@ def _render(args) -> int:
     clip = resolve(args.clip, "clip")
     camera = KinectV1.create(args.resolution, height=args.camera_height, pitch_deg=args.camera_pitch)
     sim = Simulator(clip, args.body, camera, seed=args.seed, rate=args.rate, distance=args.distance,
+                    play_area=args.play_area or None,
                     wall_gap=args.wall_gap if args.wall_gap > 0 else None,
                     artifacts=Artifacts() if args.sensor_model == "kinect" else Artifacts.none())
     n = len(sim) if args.frames == 0 else min(args.frames, len(sim))
@@ -88,7 +91,7 @@ def _render(args) -> int:
             "body": sim.body.name, "body_rig": str(sim.body.rig.path), "weights": sim.body.weights_method,
             "frames": n, "rate_hz": args.rate, "resolution": camera.resolution, "fx": camera.fx, "seed": args.seed,
             "camera_height_m": args.camera_height, "camera_pitch_deg": args.camera_pitch,
-            "distance_m": args.distance, "wall_m": sim.room.wall, "sensor_model": args.sensor_model,
+            "distance_m": args.distance, "play_area_m": args.play_area, "wall_m": sim.room.wall, "sensor_model": args.sensor_model,
             "labels": ",".join(legend)})
     med = float(np.median(ms)) if ms else 0.0
     print(f"{args.output}: {n} frames of {sim.body.name} performing {clip.name} at {camera.resolution}, "

@@ -38,8 +38,10 @@ class DepthSimNode(Node):
         Parameter("seed", int, 0, description="sensor-noise seed (same seed, same frames)"),
         Parameter("loop", bool, True, description="start the clip again at its end (else exit)"),
         Parameter("camera_height", float, 1.0, range=(0.05, 5.0), description="camera above the floor (m)"),
-        Parameter("camera_pitch", float, 4.0, range=(-60.0, 60.0), description="camera tilt down (degrees, + = down)"),
-        Parameter("distance", float, 2.5, range=(0.5, 10.0), description="performer's mean distance from the camera (m)"),
+        Parameter("camera_pitch", float, 3.0, range=(-60.0, 60.0), description="camera tilt down (degrees, + = down)"),
+        Parameter("distance", float, 2.8, range=(0.5, 10.0), description="performer's mean distance from the camera (m)"),
+        Parameter("play_area", float, 0.5, range=(0.0, 20.0),
+                  description="keep the clip's slow travel within this many m of that spot (0 = as captured)"),
         Parameter("wall_gap", float, 1.5, range=(0.0, 20.0), description="back wall this far behind the performer (m); 0 = no wall"),
         Parameter("sensor_model", str, "kinect", choices=("kinect", "ideal"),
                   description="kinect: noise, quantisation, dropouts, shadow; ideal: quantisation only"),
@@ -57,6 +59,7 @@ class DepthSimNode(Node):
         try:
             camera = KinectV1.create(p.resolution, height=p.camera_height, pitch_deg=p.camera_pitch)
             self.sim = Simulator(p.clip, p.body, camera, seed=p.seed, rate=p.rate, distance=p.distance,
+                                 play_area=p.play_area or None,
                                  wall_gap=p.wall_gap if p.wall_gap > 0 else None,
                                  artifacts=Artifacts() if p.sensor_model == "kinect" else Artifacts.none())
         except UserError as e:

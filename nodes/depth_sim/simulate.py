@@ -1,7 +1,7 @@
 """The depth simulator end to end: a clip, a body, a Kinect v1 on a tripod -> frames.
 
     from nodes.depth_sim import KinectV1, simulate_clip
-    cam = KinectV1.create("320x240", height=1.0, pitch_deg=4.0)
+    cam = KinectV1.create("320x240", height=1.0, pitch_deg=3.0)
     for f in simulate_clip("../shared/data/mocap/cmu/08_09.bvh", "rigs/riggedfigure/rig.yaml", cam, seed=7):
         f.stamp, f.depth, f.labels, f.truth      # s, (H,W) uint16 mm, (H,W) uint8, (15,3) m camera frame
 
@@ -9,7 +9,9 @@
 sensor artifacts) and renders any frame by index — frame ``i`` always gets the random generator
 ``default_rng([seed, i])``, so a frame is reproducible on its own, whatever was rendered before.
 Placement: the clip's mean pelvis stands ``distance`` metres in front of the camera, on its
-axis, feet on the floor (:mod:`.body`); the back wall is ``wall_gap`` metres behind that.
+axis, feet on the floor (:mod:`.body`); its slow travel is kept within ``play_area`` metres of
+that spot (:mod:`.play_area`; 0 or None: as captured); the back wall is ``wall_gap`` metres
+behind it (and at least 0.5 m behind every joint of the clip).
 
 ``truth`` is the *body's own* 15 joints (its rig landmarks, ``rig.yaml``) in the camera frame of
 :mod:`messages.joint_sets` — the body's joint definition, which sits a few cm from where a
@@ -31,9 +33,16 @@ from nodes.errors import UserError
 from .body import Body
 from .camera import KinectV1
 from .motion import Motion, load_motion
+from .play_area import treadmill_offsets
 from .render import Artifacts, Room, render_frame
 
 DEFAULT_BODY = "rigs/makehuman/rig.yaml"
+#: Where the performer stands by default: a Kinect v1 (45.6° vertical field) 1 m high, pitched 3°
+#: down, sees a 1.8 m person from head to feet between ≈ 2.3 and 3.5 m.
+DEFAULT_DISTANCE_M = 2.8
+#: Half-size of the play area (m) the clip's slow travel is kept in (:mod:`.play_area`).
+DEFAULT_PLAY_AREA_M = 0.5
+TREADMILL_WINDOW_S = 1.0
 
 
 @dataclass
@@ -53,10 +62,13 @@ class Simulator:
 
     def __init__(self, motion: Motion | str | Path, body: Body | str | Path = DEFAULT_BODY,
                  camera: KinectV1 | None = None, *, seed: int = 0, resolution: str = "320x240",
-                 rate: float = 30.0, distance: float = 2.5, wall_gap: float | None = 1.5,
-                 artifacts: Artifacts = Artifacts(), floor: bool = True):
+                 rate: float = 30.0, distance: float = DEFAULT_DISTANCE_M, wall_gap: float | None = 1.5,
+                 play_area: float | None = DEFAULT_PLAY_AREA_M, artifacts: Artifacts = Artifacts(),
+                 floor: bool = True):
         if not (np.isfinite(distance) and 0.5 <= distance <= 10.0):
             raise UserError(f"distance: expected 0.5..10 m, got {distance!r}")
+        if play_area is not None and not (np.isfinite(play_area) and 0.0 <= play_area <= 20.0):
+            raise UserError(f"play_area: expected 0..20 m (0 or none: off), got {play_area!r}")
         if wall_gap is not None and not (np.isfinite(wall_gap) and 0.2 <= wall_gap <= 20.0):
             raise UserError(f"wall_gap: expected 0.2..20 m (or none), got {wall_gap!r}")
         self.body = body if isinstance(body, Body) else Body(body)
@@ -74,6 +86,13 @@ class Simulator:
         self.transform = self.body.world_transform((-pelvis[0], 0.0, self.distance - pelvis[2]))
         R, t = self.transform
         self.truth_world = self.body.joints(m.rotations, m.root_translation) @ R.T + t
+        self.offsets = np.zeros((len(m), 3))
+        if play_area:
+            track = 0.5 * (self.truth_world[:, NITE["L_HIP"]] + self.truth_world[:, NITE["R_HIP"]])[:, [0, 2]]
+            window = int(round(TREADMILL_WINDOW_S / max(float(np.median(np.diff(m.stamps))), 1e-3))) if len(m) > 1 else 1
+            self.offsets[:, [0, 2]] = treadmill_offsets(track, np.array([0.0, self.distance]),
+                                                        np.array([play_area, play_area]), window)
+            self.truth_world = self.truth_world + self.offsets[:, None, :]
         # the wall stands wall_gap behind the performer's mean position, and behind every joint
         # of the clip by at least half a metre (a walk crosses the room)
         wall = None if wall_gap is None else max(self.distance + wall_gap, float(self.truth_world[..., 2].max()) + 0.5)
@@ -94,6 +113,8 @@ class Simulator:
         m, cam = self.motion, self.camera
         t0 = time.perf_counter()
         posed = self.body.to_world(self.body.pose(m.rotations[i], m.root_translation[i]), self.transform)
+        if self.offsets[i].any():
+            posed.vertices += self.offsets[i].astype(np.float32)
         t1 = time.perf_counter()
         rng = np.random.default_rng([self.seed, seed_offset, i])
         stages: dict = {}
@@ -114,5 +135,6 @@ def simulate_clip(clip: str | Path | Motion, body: str | Path | Body = DEFAULT_B
                   seed: int = 0, resolution: str = "320x240", **options) -> Iterator[SimFrame]:
     """Render every frame of ``clip`` (BVH, or a bag with /pose or /skeleton) performed by
     ``body`` (rig yaml) through ``camera`` (default: a :class:`KinectV1` at ``resolution``).
-    ``options``: ``rate``, ``distance``, ``wall_gap``, ``artifacts``, ``floor`` of :class:`Simulator`."""
+    ``options``: ``rate``, ``distance``, ``wall_gap``, ``play_area``, ``artifacts``, ``floor`` of
+    :class:`Simulator`."""
     yield from Simulator(clip, body, camera, seed=seed, resolution=resolution, **options)

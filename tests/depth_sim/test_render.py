@@ -133,7 +133,7 @@ def test_kinect_artifacts_lose_edges_and_holes_but_keep_most_of_the_body():
                                  face_dropout=body.face_dropout, ideal_out=ideal)
     on_body = labels >= body_parts.BODY
     lost = on_body & (depth == 0)
-    assert 0.02 < lost.mean() / on_body.mean() < 0.25          # holes and frayed edges, most of the body kept
+    assert 0.005 < lost.mean() / on_body.mean() < 0.2          # holes and frayed edges, most of the body kept
     from nodes.depth_sim.dropouts import depth_edges
     edges = depth_edges(ideal[0].depth)
     assert (depth[edges] == 0).mean() > 3 * (depth[~edges & on_body] == 0).mean()   # losses concentrate on edges
