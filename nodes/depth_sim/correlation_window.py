@@ -20,21 +20,30 @@ __all__ = ["window_median"]
 
 
 @njit(cache=True, nogil=True)
-def _median(z, r, out):
+def _median(z, r, jump_m, jump_rel, out):
     H, W = z.shape
     n = (2 * r + 1) * (2 * r + 1)
     buf = np.empty(n, dtype=np.float32)
     for i in range(H):
         for j in range(W):
+            c = z[i, j]
+            # one continuous surface in the window (no jump, no missing reading): its median is
+            # the centre, up to curvature — only windows with an edge or a hole are sorted
+            smooth = np.isfinite(c)
+            if smooth:
+                step = jump_m + jump_rel * c
+                for ii in range(max(i - r, 0), min(i + r + 1, H)):
+                    for jj in range(max(j - r, 0), min(j + r + 1, W)):
+                        if not abs(z[ii, jj] - c) <= step * max(abs(ii - i), abs(jj - j)):
+                            smooth = False
+            if smooth:
+                out[i, j] = c
+                continue
             k = 0
             for ii in range(i - r, i + r + 1):
                 for jj in range(j - r, j + r + 1):
-                    if 0 <= ii < H and 0 <= jj < W:
-                        v = z[ii, jj]
-                    else:
-                        v = z[i, j]
-                    # insertion sort into buf[:k]
-                    m = k
+                    v = z[ii, jj] if (0 <= ii < H and 0 <= jj < W) else c
+                    m = k                  # insertion sort into buf[:k]
                     while m > 0 and buf[m - 1] > v:
                         buf[m] = buf[m - 1]
                         m -= 1
@@ -43,12 +52,15 @@ def _median(z, r, out):
             out[i, j] = buf[k // 2]
 
 
-def window_median(depth: np.ndarray, radius: int) -> np.ndarray:
-    """(H, W) float32 median of each (2·radius+1)² window; +inf (no reading) sorts last."""
+def window_median(depth: np.ndarray, radius: int, jump_m: float = 0.05, jump_rel: float = 0.02) -> np.ndarray:
+    """(H, W) float32 median of each (2·radius+1)² window; +inf (no reading) sorts last.
+    A window without a jump (neighbours within (jump_m + jump_rel·z) per pixel of the centre)
+    keeps its centre — the median of one continuous surface, to within its curvature."""
     z = np.ascontiguousarray(depth, dtype=np.float32)
     if radius <= 0:
         return z.copy()
-    z = np.where(np.isnan(z), np.inf, z).astype(np.float32)
+    if np.isnan(z).any():
+        z = np.where(np.isnan(z), np.float32(np.inf), z)
     out = np.empty_like(z)
-    _median(z, int(radius), out)
+    _median(z, int(radius), float(jump_m), float(jump_rel), out)
     return out

@@ -209,8 +209,14 @@ def render_frame(vertices_world: np.ndarray, faces: np.ndarray, face_labels: np.
         lost |= probability_mask(p, rng)
     z = np.where(lost, np.float32(np.inf), z)
     radius = int(round((a.window_native_px / camera.binning - 1.0) / 2.0))
-    if radius > 0:
-        z = window_median(z, radius)
+    if radius > 0 and body.any():
+        # only around the body: floor and wall are planes (the window changes nothing there but
+        # the ends of the shadow band, which lie within f·b/z of the silhouette)
+        rows, cols = np.flatnonzero(body.any(axis=1)), np.flatnonzero(body.any(axis=0))
+        m = radius + int(np.ceil(camera.fx * camera.baseline / max(float(ideal.depth[body].min()), 0.3)))
+        r0, r1 = max(rows[0] - m, 0), min(rows[-1] + m + 1, z.shape[0])
+        c0, c1 = max(cols[0] - m, 0), min(cols[-1] + m + 1, z.shape[1])
+        z[r0:r1, c0:c1] = window_median(z[r0:r1, c0:c1], radius)
     lost = edge_mask(z, rng, a.edge_dropout, a.edge_jump_m)
     z = np.where(lost, np.inf, z)
     t1 = time.perf_counter()
