@@ -34,7 +34,7 @@ from . import body_parts
 WEIGHTS = ("auto", "artist", "heat")
 #: Hair: head triangles this far above the HEAD landmark (m) return no depth with this probability.
 HAIR_ABOVE_HEAD_M = 0.04
-HAIR_DROPOUT = 0.45   # per pixel, before the correlation window (which fills isolated losses)
+HAIR_DROPOUT = 0.35   # per pixel, before the correlation window (which fills isolated losses)
 
 
 @dataclass
