@@ -89,3 +89,15 @@ def test_bad_parameters_are_one_line_errors(walk, tmp_path, args, expected):
     assert r.returncode != 0
     lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
     assert len(lines) == 1 and expected in lines[0], r.stderr
+
+
+def test_sim_drives_the_retarget_without_a_camera(walk):
+    """depth_sim's truth in place of a tracker's /skeleton: the graph downstream runs on it."""
+    with TopicProbe("/pose/raw", msg.Pose) as poses:
+        with spawn(["depthpuppet", "run", "retarget", "-p", "rig=rigs/makehuman/rig.yaml"]), \
+             spawn(["depthpuppet", "run", "depth_sim", "-p", f"clip={walk}", "-p", "body=rigs/riggedfigure/rig.yaml",
+                    "-r", "/skeleton/truth:=/skeleton"]) as sim:
+            got = poses.wait_for(20, timeout=120)
+            assert sim.popen.poll() is None, sim.output
+    assert all(p.rig == "makehuman" and not (p.flags & msg.FLAG_INVALID_INPUT) for p in got)
+    assert len({p.stamp for p in got}) == len(got)
