@@ -54,14 +54,15 @@ def _cmd_run(args) -> int:
     params = {}
     if args.params_json:
         params.update(json.loads(args.params_json))
-    params.update(parse_assignments(cls.parameters, args.param, f"node '{args.name or args.node}'"))
+    name = args.name or default_node_name(args.node)
+    params.update(parse_assignments(cls.parameters, args.param, f"node '{name}'"))
     remap = {}
     for item in args.remap:
         a, sep, b = item.partition(":=")
         if not sep:
             raise UserError(f"--remap '{item}': expected FROM:=TO")
         remap[a] = b
-    node = cls(name=args.name or default_node_name(args.node), params=params, remap=remap, node_type=args.node)
+    node = cls(name=name, params=params, remap=remap, node_type=args.node)
     return node.run()
 
 

@@ -12,7 +12,6 @@ import time
 
 from nodes.bag.recorder import Recorder
 from nodes.runtime import Node, Parameter
-from nodes.runtime.discovery import Directory
 
 
 def default_output() -> str:
@@ -36,7 +35,6 @@ class RecordNode(Node):
     def setup(self) -> None:
         p = self.params
         self.output = p.output or default_output()
-        self._directory = Directory()
         self._latched: dict[str, bool] = {}
         self.recorder = Recorder(self.output, is_latched=self._is_latched, chunk_size=p.chunk_size,
                                  chunk_seconds=p.chunk_seconds, compression=p.compression)
@@ -55,7 +53,7 @@ class RecordNode(Node):
         latched = self._latched.get(topic)
         if latched is None:
             latched = any(r.publishes.get(topic, {}).get("latched", False)
-                          for r in self._directory.records() if topic in r.publishes)
+                          for r in self.graph_nodes() if topic in r.publishes)
             self._latched[topic] = latched
         return latched
 

@@ -39,14 +39,10 @@ import threading
 import time
 from collections import deque
 
-import zmq
-
 import messages as msg
 from nodes.bag.info import bag_info
 from nodes.bag.player import PlayItem, play_items, played_span
-from nodes.runtime import Node, Parameter
-from nodes.runtime.discovery import Directory
-from nodes.runtime.node import DIAGNOSTICS_TOPIC
+from nodes.runtime import DIAGNOSTICS_TOPIC, CreditWindow, DeliveryMonitor, Node, Parameter
 from nodes.errors import UserError
 from nodes.paths import resolve
 
@@ -92,7 +88,9 @@ class ReplayNode(Node):
             raise UserError(f"{p.bag}: topic {unknown[0]!r} is not in the bag (it has {', '.join(self.info.topics)})")
         # /diagnostics (when a bag was recorded with it) is this node's own health topic: not replayed
         played = [t for t in self.info.topics if (not p.topics or t in p.topics) and t != DIAGNOSTICS_TOPIC]
-        self.pubs = {t: self.publisher(t, msg.TYPES[self.info.topics[t].type_name], latched=self.info.topics[t].latched)
+        # fast: back-pressure instead of drops on the reliable socket (see the module docstring)
+        self.pubs = {t: self.publisher(t, msg.TYPES[self.info.topics[t].type_name], latched=self.info.topics[t].latched,
+                                       lossless=p.fast)
                      for t in played}
         if p.wait_for:
             self.wait_topics = [self.resolve_topic(t) for t in p.wait_for]
@@ -108,22 +106,14 @@ class ReplayNode(Node):
         self._timer = None                               # the one-shot timer of the next publish
         self._t_wall0: float | None = None              # monotonic time of bag offset 0
         self._restamp_shift: float | None = None
-        self._in_flight: deque[float] = deque()          # fast mode with pace_on: unacknowledged stamps
-        self._credit = threading.Condition()
-        self._last_ack = time.monotonic()
+        self._credit = CreditWindow(p.window, p.ack_timeout) if p.fast and p.pace_on else None
         if not p.fast:
             # the reader thread must not hold the GIL for the default 5 ms when a message is due
             sys.setswitchinterval(min(sys.getswitchinterval(), 0.0005))
-        if p.fast:
-            # back-pressure instead of drops on the reliable socket (see the module docstring)
-            self._pub_sockets[0].setsockopt(zmq.XPUB_NODROP, 1)
-        if p.pace_on:
+        if self._credit is not None:
             self.subscribe(p.pace_on, None, self._on_ack, queue=1000)
-        self._diagnostics: dict[str, dict] = {}
-        self._directory = Directory()
         self._nodes_seen: float | None = None
-        if p.fast:
-            self.subscribe("/diagnostics", msg.Diagnostics, self._on_diagnostics, queue=100)
+        self._delivery = DeliveryMonitor(self, self.pubs.values()) if p.fast else None
         self._wait_started = time.monotonic()
         self._wait_timer = self.timer(0.01, self._check_ready)
         self._thread = threading.Thread(target=self._read, name="replay-reader", daemon=True)
@@ -144,14 +134,14 @@ class ReplayNode(Node):
         if pub is not None and pub.subscriber_count > 0:
             return True
         # subscribers to every topic ("*", e.g. bag record -a) are counted by the runtime per node
-        return sum(getattr(self, "_wildcards", {}).values()) > 0
+        return self.wildcard_subscribers > 0
 
     def _missing_nodes(self) -> list[str]:
         """Nodes of ``wait_nodes`` not running yet. Once all are listed, they get
         NODE_SETTLE_S (several discovery periods) to connect to each other."""
         if not self.params.wait_nodes:
             return []
-        running = {r.name for r in self._directory.records()}
+        running = {r.name for r in self.graph_nodes()}
         missing = [f"node {n}" for n in self.params.wait_nodes if n not in running]
         if missing:
             self._nodes_seen = None
@@ -215,36 +205,12 @@ class ReplayNode(Node):
                     self._bar.n = pos
                     self._bar.refresh()
         self.diagnostics_extra["replayed"] = self.published
+        if self._credit is not None:
+            self.diagnostics_extra["ack_timeouts"] = self.ack_timeouts = self._credit.timeouts
 
     def _on_ack(self, m: msg.Message) -> None:
-        with self._credit:
-            while self._in_flight and self._in_flight[0] <= m.stamp:
-                self._in_flight.popleft()
-            self._last_ack = time.monotonic()
-            self._credit.notify_all()
-
-    def _on_diagnostics(self, m: msg.Diagnostics) -> None:
-        self._diagnostics[m.node] = m.stats
-
-    def _undelivered(self) -> list[str]:
-        """Fast mode: subscribers whose /diagnostics do not yet count everything we published.
-
-        Needed because what is still queued in ZeroMQ when a node exits is discarded."""
-        behind = []
-        for r in self._directory.records():
-            if r.name == self.name:
-                continue
-            for topic in r.subscribes:
-                if topic == "*":
-                    want = sum(p.seq for p in self.pubs.values())
-                elif topic in self.pubs:
-                    want = self.pubs[topic].seq
-                else:
-                    continue
-                got = self._diagnostics.get(r.name, {}).get("subscribed", {}).get(topic, {}).get("count", 0)
-                if got < want:
-                    behind.append(f"{r.name} ({topic}: {got} of {want})")
-        return behind
+        self._credit.ack(m.stamp)
+        self.diagnostics_extra["ack_timeouts"] = self.ack_timeouts = self._credit.timeouts
 
     def _finished(self) -> None:
         if self.params.fast and self.params.drain_timeout > 0:
@@ -254,7 +220,7 @@ class ReplayNode(Node):
         self._end()
 
     def _check_drained(self) -> None:
-        behind = self._undelivered()
+        behind = self._delivery.behind()
         waited = time.monotonic() - self._drain_started
         if behind and waited < self.params.drain_timeout:
             return
@@ -272,22 +238,6 @@ class ReplayNode(Node):
         raise err
 
     # ----------------------------------------------------------------- reader thread
-    def _wait_for_credit(self, stamp: float) -> bool:
-        """Fast mode with pace_on: block until fewer than ``window`` frames are unacknowledged."""
-        with self._credit:
-            if self._in_flight and self._in_flight[-1] == stamp:
-                return True  # another topic of a frame already in flight
-            while len(self._in_flight) >= self.params.window and not self.stopping:
-                if time.monotonic() - self._last_ack > self.params.ack_timeout:
-                    self._in_flight.popleft()
-                    self.ack_timeouts += 1
-                    self._last_ack = time.monotonic()
-                    self.diagnostics_extra["ack_timeouts"] = self.ack_timeouts
-                    continue
-                self._credit.wait(0.05)
-            self._in_flight.append(stamp)
-        return not self.stopping
-
     def _hand_over(self, item: PlayItem | None) -> bool:
         while not self._slots.acquire(timeout=0.1):
             if self.stopping:
@@ -311,24 +261,20 @@ class ReplayNode(Node):
                     if shift is None and item.message.stamp == item.message.stamp:
                         shift = time.time() - item.message.stamp
                     item.message.stamp += shift or 0.0
-                if p.fast and p.pace_on and not item.latched and not self._wait_for_credit(item.message.stamp):
+                if (self._credit is not None and not item.latched
+                        and not self._credit.acquire(item.message.stamp, lambda: self.stopping)):
                     return
                 if not self._hand_over(item):
                     return
-            if p.fast and p.pace_on:   # the last frames must be acknowledged too
-                with self._credit:
-                    while self._in_flight and not self.stopping:
-                        if time.monotonic() - self._last_ack > p.ack_timeout:
-                            self.ack_timeouts += len(self._in_flight)
-                            self._in_flight.clear()
-                            break
-                        self._credit.wait(0.05)
+            if self._credit is not None:   # the last frames must be acknowledged too
+                self._credit.drain(lambda: self.stopping)
+                self.ack_timeouts = self._credit.timeouts
             self._hand_over(None)
         except Exception as e:  # a damaged bag discovered mid-play: report it on the loop
             err = e if isinstance(e, UserError) else UserError(f"{self.path}: {type(e).__name__}: {e}")
             self.call_soon_threadsafe(self._raise, err)
 
     def teardown(self) -> None:
-        self._stop.set()
+        self.shutdown()  # the reader thread watches `stopping`
         if getattr(self, "_bar", None) is not None:
             self._bar.close()

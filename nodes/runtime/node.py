@@ -18,7 +18,7 @@ import sys
 import threading
 import time
 import traceback
-from types import SimpleNamespace
+from types import MappingProxyType, SimpleNamespace
 from typing import Any, Callable
 
 import zmq
@@ -116,8 +116,15 @@ class Node:
     def resolve_topic(self, topic: str) -> str:
         return self.remap.get(topic, topic)
 
-    def publisher(self, topic: str, msg_type: type[Message], latched: bool = False) -> Publisher:
+    def publisher(self, topic: str, msg_type: type[Message], latched: bool = False,
+                  lossless: bool = False) -> Publisher:
+        """A publisher of ``topic``. ``lossless=True``: a send to a full subscriber queue waits
+        instead of dropping (back-pressure; ZeroMQ's XPUB_NODROP) — for offline runs that must lose
+        nothing. It applies to this node's reliable socket, so to every publisher of the node;
+        ``queue="latest"`` subscribers (viewers) are on the other socket and never slow it down."""
         topic = self.resolve_topic(topic)
+        if lossless:
+            self._pub_sockets[0].setsockopt(zmq.XPUB_NODROP, 1)
         if topic in self._publishers:
             raise ValueError(f"{self.name}: topic {topic} already has a publisher in this node")
         pub = Publisher(self._pub_sockets, topic, msg_type, latched, self._publisher_id, self._wildcards,
@@ -182,6 +189,20 @@ class Node:
             self._wake_w.send(b"\0")
         except (BlockingIOError, OSError):
             pass
+
+    @property
+    def publishers(self) -> MappingProxyType:
+        """This node's publishers by topic (read-only)."""
+        return MappingProxyType(self._publishers)
+
+    @property
+    def wildcard_subscribers(self) -> int:
+        """Subscribers to every topic (``"*"``, e.g. ``bag record -a``) connected to this node."""
+        return sum(self._wildcards.values())
+
+    def graph_nodes(self) -> list[NodeRecord]:
+        """The running nodes of the graph (their names, types, topics), from discovery."""
+        return self._dir.records()
 
     @property
     def stopping(self) -> bool:

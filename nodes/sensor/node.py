@@ -82,10 +82,10 @@ class SensorOpenNI2Node(Node):
             on_reopen=lambda: self.call_soon_threadsafe(self.clock.reset),
             log=self.log, retry=p.reconnect)
         waiting = [self.resolve_topic(t) for t in p.wait_for] if sensor.is_file else []
-        unknown = [t for t in waiting if t not in self._publishers or t == "/diagnostics"]
+        unknown = [t for t in waiting if t not in self.publishers or t == "/diagnostics"]
         if unknown:
             raise UserError(f"parameter 'wait_for': {unknown[0]} is not a topic of this node "
-                            f"(it publishes {', '.join(t for t in self._publishers if t != '/diagnostics')})")
+                            f"(it publishes {', '.join(t for t in self.publishers if t != '/diagnostics')})")
         if waiting:
             self._wait_deadline = time.monotonic() + p.wait_timeout
             self._wait_timer = self.timer(0.01, lambda: self._start_when_subscribed(waiting))
@@ -93,7 +93,7 @@ class SensorOpenNI2Node(Node):
             self._start_reader()
 
     def _start_when_subscribed(self, topics: list[str]) -> None:
-        ready = all(self._publishers[t].subscriber_count > 0 for t in topics)
+        ready = all(self.publishers[t].subscriber_count > 0 for t in topics)
         if ready or time.monotonic() > self._wait_deadline:
             self._wait_timer.cancel()
             if not ready:
