@@ -428,7 +428,3 @@ def bvh_global_rotations_camera(clip: BvhClip, include_reference: bool = False) 
     return np.einsum("ij,tkjl->tkil", R, g_rot[start:])
 
 
-def bvh_frame_stamps(clip: BvhClip, include_reference: bool = False) -> np.ndarray:
-    """(T,) seconds from the first returned frame."""
-    start = 0 if include_reference else performance_start(clip)
-    return np.arange(clip.n_frames - start) * clip.frame_time

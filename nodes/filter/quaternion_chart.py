@@ -71,13 +71,6 @@ def sign_continuous(q: np.ndarray) -> np.ndarray:
     return q
 
 
-def normalize(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit quaternions and the input norms."""
-    q = np.asarray(q, dtype=float)
-    n = np.linalg.norm(q, axis=-1)
-    with np.errstate(invalid="ignore"):  # inf / inf: such rows are rejected by the caller
-        return q / np.where(n > 0, n, 1.0)[..., None], n
-
 
 class LocalChart:
     """Per-joint anchors and the maps between unit quaternions (J, 4) and chart vectors (J, 3)."""

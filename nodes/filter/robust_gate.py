@@ -28,9 +28,6 @@ class RobustGate:
     def thresholds(self) -> np.ndarray:
         return np.minimum(np.maximum(self.k * self.scale, self.floor), self.ceiling)
 
-    def normalized(self, residual: np.ndarray) -> np.ndarray:
-        """Residuals in units of the current threshold (> 1 means reject)."""
-        return residual / self.thresholds()
 
     def update(self, residual: np.ndarray, accepted: np.ndarray) -> None:
         r = np.minimum(residual, self.clip * self.scale)

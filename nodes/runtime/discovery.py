@@ -125,8 +125,6 @@ class Directory:
             self._records = sorted(out, key=lambda r: (r.name, r.pid))
         return self._records
 
-    def publishers_of(self, topic: str) -> list[NodeRecord]:
-        return [r for r in self._records if topic in r.publishes]
 
     def topics(self) -> dict[str, dict]:
         """topic -> {"type", "latched", "publishers": [...], "subscribers": [...]}"""

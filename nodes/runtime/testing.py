@@ -209,8 +209,3 @@ def spawn(args: list[str], env: dict | None = None) -> Iterator[Spawned]:
         p.kill()
 
 
-def publish_once(topic: str, message: Message, subscribers: int = 1, timeout: float = 10.0) -> None:
-    """Publish one message once ``subscribers`` subscribers are connected, then stop."""
-    with TopicPublisher(topic, type(message)) as pub:
-        pub.wait_for_subscribers(subscribers, timeout)
-        pub.publish(message)

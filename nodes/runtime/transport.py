@@ -36,7 +36,6 @@ from typing import Callable
 import numpy as np
 import zmq
 
-import messages
 from messages import DecodeError, Message, decode, encode, read_prefix, topic_frame
 
 from nodes.errors import UserError
@@ -319,8 +318,3 @@ class Subscription:
             return None
 
 
-def message_type(name: str) -> type[Message]:
-    try:
-        return messages.TYPES[name]
-    except KeyError:
-        raise UserError(f"unknown message type {name!r} (known: {', '.join(messages.TYPES)})") from None

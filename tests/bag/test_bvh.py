@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
-from messages.joint_sets import J, NITE15_BONES
+from messages.joint_sets import J
 from nodes.bag.bvh import (bvh_forward_kinematics, bvh_global_rotations_camera, bvh_positions_nite15,
                        performance_start, read_bvh)
 from nodes.errors import UserError

@@ -7,7 +7,6 @@ import os
 import signal
 
 import numpy as np
-import pytest
 
 import messages as msg
 from nodes.bag.bagfile import BagReader, BagWriter

@@ -14,7 +14,6 @@ import argparse
 import os
 import platform
 import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -131,7 +130,7 @@ def main() -> int:
     rows = [
         ("fast playback, skeleton only (x real time)", np.median(speed), f"{min(speed):.0f}-{max(speed):.0f}",
          "target >= 50, no message lost"),
-        (f"recorder CPU, /skeleton + 13k-vertex /mesh at 30 Hz (% of a core)", np.median(cpu),
+        ("recorder CPU, /skeleton + 13k-vertex /mesh at 30 Hz (% of a core)", np.median(cpu),
          f"{min(cpu):.1f}-{max(cpu):.1f}", f"{args.seconds:.0f} s takes, every seq present"),
         ("replay timing deviation at rate 1 (ms)", np.median(timing),
          f"p95 {np.percentile(timing, 95):.2f}, max {timing.max():.2f}", f"{np.mean(timing < 2):.1%} within 2 ms"),

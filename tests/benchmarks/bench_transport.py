@@ -87,7 +87,7 @@ def raw_receiver(endpoint: str, out, ready) -> None:
         i, sent = struct.unpack("<Qd", frames[1].buffer)
         if i == 2**63:
             break
-        _arrays = [np.frombuffer(f.buffer, np.float32) for f in frames[2:]]  # what a user would do
+        [np.frombuffer(f.buffer, np.float32) for f in frames[2:]]  # what a user would do
         t_first = t_first or time.perf_counter()
         count += 1
         lat.append(now - sent)
