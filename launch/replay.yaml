@@ -1,4 +1,5 @@
-# The graph fed from a bag instead of the sensor: replay -> retarget -> filter -> skin.
+# The graph fed from a bag instead of the sensor:
+# replay -> clean (filter on /skeleton) -> retarget -> filter (/pose check) -> skin.
 #   depthpuppet launch launch/replay.yaml bag:=take.mcap
 #   depthpuppet launch launch/replay.yaml bag:=take.mcap rate:=0.5 loop:=true
 #   depthpuppet launch launch/replay.yaml bag:=take.mcap fast:=true        # offline, as fast as skin keeps up
