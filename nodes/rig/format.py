@@ -72,6 +72,7 @@ class Rig:
     artist_weights_format: str | None = None
     artist_bones: dict[str, tuple[str, ...]] = field(default_factory=dict)  # rig joint -> source bones
     source: str = ""
+    mesh_scale: float = 1.0          # metres per mesh unit (the file's ``units``, or ``mesh_units``)
 
     @property
     def n_joints(self) -> int:
@@ -164,9 +165,7 @@ def load_rig(path: str | Path) -> Rig:
     if not isinstance(name, str) or not name:
         raise r.error("name", "expected a non-empty string")
     units = doc.get("units", "m")
-    if units not in UNITS:
-        raise r.error("units", f"expected one of {', '.join(UNITS)}, got {units!r}")
-    scale = UNITS[units]
+    scale = _unit_scale(units, "units", r)
     up = r.axis(doc.get("up", "+y"), "up")
     forward = r.axis(doc.get("forward", "+z"), "forward")
     if abs(float(up @ forward)) > 1e-6:
@@ -244,6 +243,7 @@ def load_rig(path: str | Path) -> Rig:
         mesh_path = (base / doc["mesh"]).resolve()
         if not mesh_path.is_file():
             raise r.error("mesh", f"file not found: {mesh_path}")
+    mesh_scale = _unit_scale(doc.get("mesh_units", units), "mesh_units", r)
     artist_weights = artist_format = None
     aw = doc.get("artist_weights")
     if aw is not None:
@@ -265,7 +265,16 @@ def load_rig(path: str | Path) -> Rig:
                rest_positions=heads_arr, rest_tails=tails_arr, up=up, forward=forward,
                mesh_path=mesh_path, drive=drive, landmarks=landmarks, limits_deg=limits_deg,
                artist_weights=artist_weights, artist_weights_format=artist_format,
-               artist_bones=artist_bones, source=str(doc.get("source", "")))
+               artist_bones=artist_bones, source=str(doc.get("source", "")), mesh_scale=mesh_scale)
+
+
+def _unit_scale(value, field_name: str, r: _Reader) -> float:
+    """A length unit (m, dm, cm, mm) or a positive number of metres per unit."""
+    if isinstance(value, str) and value in UNITS:
+        return UNITS[value]
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and 0 < value < 1e6:
+        return float(value)
+    raise r.error(field_name, f"expected one of {', '.join(UNITS)} or metres per unit (a positive number), got {value!r}")
 
 
 def _parents_first(names, parent_names, r: _Reader) -> list[int]:

@@ -46,9 +46,15 @@ class SkinWeights:
     from_cache: bool
 
 
-def load_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """(V,3) float64 vertices and (F,3) int64 triangles of an OBJ/PLY/STL/OFF or skinned glTF."""
+def load_mesh(path: str | Path, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(V,3) float64 vertices (times ``scale``: the rig's ``units`` in metres) and (F,3) int64
+    triangles of an OBJ/PLY/STL/OFF or skinned glTF."""
     path = Path(path)
+    V, F = _read_mesh(path)
+    return (V * scale if scale != 1.0 else V), F
+
+
+def _read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if path.suffix.lower() in (".glb", ".gltf"):
         g = read_gltf_skin(path)
         return g["vertices"], g["faces"]
@@ -105,7 +111,7 @@ def _artist_dense(rig, n_vertices: int) -> np.ndarray:
         parents = _mhskel_parents(rig.artist_weights)
     elif rig.artist_weights_format == "gltf":
         g = read_gltf_skin(rig.artist_weights)
-        names, W, parents = g["joint_names"], g["weights"], {}
+        names, W, parents = g["joint_names"], g["weights"], g["joint_parents"]
         if W.shape[0] != n_vertices:
             raise UserError(f"{rig.artist_weights}: expected {n_vertices} skinned vertices like the rig's mesh, got {W.shape[0]}")
         joint_of = {**{n: rig.index(n) for n in names if n in rig.joint_names}, **joint_of}
@@ -148,14 +154,14 @@ def rig_weights(rig, method: str = "heat", *, use_cache: bool = True, force: boo
     if method == "artist" and rig.artist_weights is not None:
         artist_stamp = weights_key(Path(rig.artist_weights).read_bytes(), sorted(rig.artist_bones.items()))
     # keyed by the mesh *file*, and the parsed mesh is cached too: a hit never parses the OBJ
-    key = weights_key(Path(rig.mesh_path).read_bytes(), heads, tails, list(rig.joint_names), method,
+    key = weights_key(Path(rig.mesh_path).read_bytes(), rig.mesh_scale, heads, tails, list(rig.joint_names), method,
                       constants, artist_stamp, _code_stamp(method))
     path = cache_path(rig, method)
     if use_cache and not force:
         c = load_weights(path, key)
         if c is not None and {"vertices", "faces", "indices", "weights", "dense"} <= set(c):
             return SkinWeights(c["vertices"], c["faces"], c["indices"], c["weights"], c["dense"], path, True)
-    V, F = load_mesh(rig.mesh_path)
+    V, F = load_mesh(rig.mesh_path, rig.mesh_scale)
     if F.size and (F.min() < 0 or F.max() >= len(V)):
         raise UserError(f"{rig.mesh_path}: faces: expected vertex indices in [0, {len(V)})")
     _check_same_frame(rig, V)
