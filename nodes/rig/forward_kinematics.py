@@ -29,7 +29,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 
 @lru_cache(maxsize=64)
@@ -155,10 +154,22 @@ _K_FROM_M, _K_CONST = _k_map()
 
 def quaternions_to_matrices(rotations_wxyz: np.ndarray) -> np.ndarray:
     """(..., 4) w,x,y,z quaternions (normalised here) -> (..., 3, 3) rotation matrices."""
+    # the closed form (what scipy's Rotation.as_matrix computes), without importing scipy.spatial
+    # (0.3-2 s at start-up on a loaded machine) and without its per-call overhead
     q = np.asarray(rotations_wxyz, dtype=np.float64)
-    flat = q.reshape(-1, 4)
-    mats = Rotation.from_quat(flat, scalar_first=True).as_matrix()
-    return mats.reshape(q.shape[:-1] + (3, 3))
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    m = np.empty(q.shape[:-1] + (3, 3))
+    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    m[..., 0, 1] = 2 * (x * y - z * w)
+    m[..., 0, 2] = 2 * (x * z + y * w)
+    m[..., 1, 0] = 2 * (x * y + z * w)
+    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    m[..., 1, 2] = 2 * (y * z - x * w)
+    m[..., 2, 0] = 2 * (x * z - y * w)
+    m[..., 2, 1] = 2 * (y * z + x * w)
+    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return m
 
 
 def global_rotations_positions(parents, rest_positions, rotations_wxyz=None, root_translation=None,

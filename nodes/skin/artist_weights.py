@@ -18,7 +18,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse as sp
 
 from nodes.errors import UserError
 
@@ -27,6 +26,7 @@ __all__ = ["read_mhw", "read_gltf_skin", "coarsen_weights"]
 
 def read_mhw(path: str | Path, n_vertices: int) -> tuple[list[str], sp.csr_matrix]:
     """MakeHuman weights → (bone names, (n_vertices, B) sparse weights)."""
+    import scipy.sparse as sp
     path = Path(path)
     try:
         doc = json.loads(path.read_text())

@@ -51,7 +51,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from .laplacian import cotangent_laplacian, nondegenerate_faces, vertex_areas
-from .mesh_cleanup import face_components, weld_vertices
+from .mesh_cleanup import face_components, vertex_normals, weld_vertices
 from .visibility import MeshOccluder
 
 __all__ = ["HEAT_CONSTANT", "bone_heat_weights", "point_segment_distances", "top_influences"]
@@ -154,8 +154,7 @@ def bone_heat_weights(
     # distance from each vertex to each bone (min over the bone's segments) and the closest point
     normals = None
     if facing and len(Fw):
-        import trimesh
-        normals = trimesh.Trimesh(Vw, Fw, process=False).vertex_normals
+        normals = vertex_normals(Vw, Fw)
     seg_dist, seg_t = point_segment_distances(Vw, heads, tails, normals)
     bone_dist = np.full((n, n_bones), np.inf)
     bone_seg = np.zeros((n, n_bones), dtype=np.int64)       # the segment of each bone nearest each vertex

@@ -23,9 +23,8 @@ import numpy as np
 
 from nodes.errors import UserError
 
-from . import bone_heat
 from .artist_weights import coarsen_weights, read_gltf_skin, read_mhw
-from .bone_heat import bone_heat_weights, top_influences
+from .mesh_cleanup import read_obj_triangles
 from .weight_cache import load_weights, save_weights, weights_key
 
 __all__ = ["SkinWeights", "load_mesh", "rig_weights", "cache_path"]
@@ -58,6 +57,13 @@ def _read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if path.suffix.lower() in (".glb", ".gltf"):
         g = read_gltf_skin(path)
         return g["vertices"], g["faces"]
+    if path.suffix.lower() == ".obj":        # plain OBJ: no trimesh import (0.5-1 s) on the cold path
+        try:
+            fast = read_obj_triangles(path.read_text(errors="replace"))
+        except OSError as e:
+            raise UserError(f"{path}: cannot read mesh ({e.strerror})") from None
+        if fast is not None:
+            return fast
     import warnings
 
     import trimesh
@@ -93,8 +99,8 @@ def _check_same_frame(rig, V: np.ndarray) -> None:
 def _code_stamp(method: str) -> str:
     """The source of the modules that compute the weights: a new version misses the cache."""
     here = Path(__file__).parent
-    names = (["bone_heat.py", "laplacian.py", "visibility.py", "mesh_cleanup.py"] if method == "heat"
-             else ["artist_weights.py"])
+    names = (["bone_heat.py", "laplacian.py", "visibility.py", "segment_kernels.py", "mesh_cleanup.py"]
+             if method == "heat" else ["artist_weights.py", "../rig/gltf.py"])
     return weights_key(*[(here / n).read_bytes() for n in names])
 
 
@@ -149,7 +155,7 @@ def rig_weights(rig, method: str = "heat", *, use_cache: bool = True, force: boo
         raise UserError(f"{rig.path}: field 'mesh': expected a mesh file to skin")
     heads = np.asarray(rig.rest_positions, dtype=np.float64)
     tails = np.asarray(rig.rest_tails, dtype=np.float64)
-    constants = (bone_heat.HEAT_CONSTANT, bone_heat.TIE_TOLERANCE, bone_heat.WEIGHT_THRESHOLD, INFLUENCES)
+    constants = (INFLUENCES,)     # the solver's own constants are in its source, hashed by _code_stamp
     artist_stamp = ""
     if method == "artist" and rig.artist_weights is not None:
         artist_stamp = weights_key(Path(rig.artist_weights).read_bytes(), sorted(rig.artist_bones.items()))
@@ -165,6 +171,7 @@ def rig_weights(rig, method: str = "heat", *, use_cache: bool = True, force: boo
     if F.size and (F.min() < 0 or F.max() >= len(V)):
         raise UserError(f"{rig.mesh_path}: faces: expected vertex indices in [0, {len(V)})")
     _check_same_frame(rig, V)
+    from .bone_heat import bone_heat_weights, top_influences   # not on the cached path
     if method == "heat":
         try:
             dense = bone_heat_weights(V, F, heads, tails, n_bones=rig.n_joints, progress=progress)
