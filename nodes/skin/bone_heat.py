@@ -39,7 +39,9 @@ Behaviour on imperfect meshes (documented and tested):
 * vertices lying on a bone (d = 0) use d = ``1e-6`` × bbox diagonal.
 
 After solving: clip to [0, 1], zero weights below ``threshold``, renormalise; a vertex left
-with no weight gets its nearest bone. :func:`top_influences` then keeps the 4 largest.
+with no weight gets its nearest bone. A mesh of several pieces then gives each piece the weights
+its role calls for (``accessories=True``, :mod:`nodes.skin.accessories`): pieces around the
+body (clothes) take the body's weights, rigid pieces (hat, hair, pouches) one bone. :func:`top_influences` then keeps the 4 largest.
 """
 
 from __future__ import annotations
@@ -120,6 +122,7 @@ def bone_heat_weights(
     threshold: float = WEIGHT_THRESHOLD,
     weld: bool = True,
     facing: bool = FACING,
+    accessories: bool = True,
     progress: Progress | None = None,
 ) -> np.ndarray:
     """Heat-equilibrium bone weights, (V, n_bones) float64, rows summing to 1.
@@ -220,6 +223,11 @@ def bone_heat_weights(
         W[empty] = nearest
         total[empty] = nearest.sum(1)
     W /= total[:, None]
+    if accessories and n_comp > 1:
+        # separate pieces: layers take the body's weights, rigid pieces one bone
+        step("accessories")
+        from .accessories import accessory_weights
+        W = accessory_weights(Vw, Fw, W, comp, n_comp, heads, tails)
     return W[inverse]
 
 

@@ -99,7 +99,8 @@ def _check_same_frame(rig, V: np.ndarray) -> None:
 def _code_stamp(method: str) -> str:
     """The source of the modules that compute the weights: a new version misses the cache."""
     here = Path(__file__).parent
-    names = (["bone_heat.py", "laplacian.py", "visibility.py", "segment_kernels.py", "mesh_cleanup.py"]
+    names = (["bone_heat.py", "laplacian.py", "visibility.py", "segment_kernels.py", "mesh_cleanup.py",
+                                    "accessories.py"]
              if method == "heat" else ["artist_weights.py", "../rig/gltf.py"])
     return weights_key(*[(here / n).read_bytes() for n in names])
 
