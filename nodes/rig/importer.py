@@ -205,8 +205,14 @@ def _import_gltf(src: Path, out: Path, name: str, units: str | None, up, forward
                     found.pop(f"{r}.{s}", None)
                 else:
                     found[f"{r}.{s}"] = v
-    P = V * scale
-    J = heads * scale
+    # the rig in the canonical frame (x = the character's left, y = up, z = forward): every
+    # imported character faces the viewer's camera the same way; vertex order is unchanged
+    frame = np.stack([left, up, forward])
+    P = (V @ frame.T) * scale
+    J = (heads @ frame.T) * scale
+    if not np.allclose(frame, np.eye(3)):
+        notes.append(f"turned into the canonical frame (up +y, forward +z) from up {_axis_name(up)}, forward {_axis_name(forward)}")
+    up, forward = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
     joints = _gltf_joints(found, m, J, P, up, forward)
     # every source bone follows its nearest mapped ancestor (or itself); the rest go to the hips
     owner_of = {b: j for j, b in found.items()}

@@ -55,5 +55,5 @@ def test_bad_weight_files_are_one_clear_error(tmp_path):
         read_mhw(bad, 10)
     glb = tmp_path / "x.glb"
     glb.write_bytes(b"glTF\x02\x00\x00\x00garbage")
-    with pytest.raises(UserError, match=r"x\.glb: expected a glTF 2.0 file"):
+    with pytest.raises(UserError, match=r"x\.glb: truncated binary glTF"):
         read_gltf_skin(glb)
