@@ -103,6 +103,33 @@ def _nearest_bone_points(P, heads, tails):
     return out
 
 
+SMOOTHING = 20    # Laplacian smoothing passes over a layer's transferred weights
+
+
+def _smooth_on_piece(Wp, vs, F):
+    """Nearest-vertex transfer jumps where the nearest body point jumps (across a concavity: the
+    jaw above the neck); uniform Laplacian smoothing over the piece's own edges removes the
+    jumps that would stretch it, keeping the weights' large-scale shape (Blender smooths its
+    transferred and heat weights the same way)."""
+    import scipy.sparse as sp
+    local = np.full(int(F.max()) + 1, -1)
+    local[vs] = np.arange(len(vs))
+    f = local[F]
+    f = f[(f >= 0).all(1)]
+    if len(f) == 0:
+        return Wp
+    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+    A = sp.coo_matrix((np.ones(len(i)), (i, j)), shape=(len(vs), len(vs))).tocsr()
+    A = ((A + A.T) > 0).astype(float)
+    deg = np.asarray(A.sum(1)).ravel()
+    step = sp.diags(1.0 / np.maximum(deg, 1)) @ A
+    out = Wp.copy()
+    for _ in range(SMOOTHING):
+        out = np.where(deg[:, None] > 0, 0.5 * out + 0.5 * (step @ out), out)
+    return out / np.maximum(out.sum(1, keepdims=True), 1e-12)
+
+
 def accessory_weights(V, F, W, comp, n_comp, heads, tails, roles=None):
     """Weights (V,B) with layers transferred from the body and rigid pieces on one bone.
     ``W`` are the heat weights of the same (welded) mesh; ``comp`` labels its pieces."""
@@ -131,7 +158,7 @@ def accessory_weights(V, F, W, comp, n_comp, heads, tails, roles=None):
         _, k = tree.query(V[vs])
         transferred = W[body_ids[k]]
         if roles[c] == "layer":
-            W[vs] = transferred
+            W[vs] = _smooth_on_piece(transferred, vs, F)
         else:
             mean = (transferred * area[vs, None]).sum(0)
             W[vs] = 0.0
