@@ -66,6 +66,8 @@ def coarsen_weights(W, bone_names: list[str], bone_parent: dict[str, str | None]
     A bone goes to ``bone_to_joint[bone]`` if listed, else to that of its nearest listed ancestor
     (``bone_parent``), else to ``default_joint``. Vertices with no weight at all get
     ``default_joint``."""
+    import scipy.sparse as sp
+
     def owner(bone):
         seen = set()
         while bone is not None and bone not in seen:
