@@ -11,9 +11,10 @@ the same job in milliseconds and is easy to check:
    0.285 H above the floor, ankle at 0.039 H; "Biomechanics and Motor Control of Human
    Movement", Fig. 4.1) *within the measured leg*, and each joint is moved to the centroid of its
    leg's horizontal cross-section (the medial axis of a limb is the centre of its sections).
-3. Trunk: the neck is the narrowest horizontal section of the trunk between the chest and the
-   top; shoulders sit below it; spine joints are section centroids at MakeHuman's fractions of
-   the hips → neck span.
+3. Trunk: going up from the waist, the armpits are where the trunk's section widens for good
+   (the arms join it); the shoulder joints sit 3.5 % of the height above, the neck is the
+   narrowest section in the 16 % above the shoulders; spine joints are section centroids at
+   MakeHuman's fractions of the hips → neck span.
 4. Arms: the hand tip is the vertex farthest out to each side above the crotch; the shoulder
    joint is inside the torso's outline at armpit height. Elbow and wrist divide the
    shoulder → fingertip line in Winter's proportions (upper arm 0.186 : forearm 0.146 :
@@ -32,6 +33,8 @@ from nodes.errors import UserError
 __all__ = ["embed_skeleton", "detect_forward"]
 
 ARM = np.array([0.186, 0.146, 0.108])        # Winter: upper arm, forearm, hand (fractions of H)
+ARMPIT_TO_SHOULDER = 0.02                    # shoulder joint above the armpit in a T-pose (fraction of H)
+ARMPIT_SLOPE = 0.09                          # ... plus this × sin(arm angle below horizontal)
 
 
 def _band_centroid(V, F, h, lo, hi):
@@ -43,7 +46,7 @@ def _band_centroid(V, F, h, lo, hi):
 
 
 def detect_forward(V: np.ndarray, up: np.ndarray, ankles: np.ndarray | None = None,
-                   F: np.ndarray | None = None) -> np.ndarray:
+                   F: np.ndarray | None = None, name: str = "mesh") -> np.ndarray:
     """The horizontal axis the character faces: perpendicular to its widest horizontal extent
     (arms out in a T- or A-pose), towards the side the soles reach out to (toes lie ahead of the
     ankles)."""
@@ -67,7 +70,7 @@ def detect_forward(V: np.ndarray, up: np.ndarray, ankles: np.ndarray | None = No
     if ankles is not None:
         ref = np.asarray(ankles).reshape(-1, 3).mean(0)
     if soles is None or ref is None:
-        raise UserError("cannot tell which way the character faces from its feet; give --forward")
+        raise UserError(f"{name}: cannot tell which way the character faces from its feet; give --forward")
     return depth if (soles - ref) @ depth >= 0 else -depth
 
 
@@ -82,7 +85,7 @@ def embed_skeleton(V: np.ndarray, F: np.ndarray, up=(0.0, 1.0, 0.0), forward=Non
     V = np.asarray(V, dtype=np.float64)
     up = np.asarray(up, dtype=np.float64)
     up /= np.linalg.norm(up)
-    fwd = detect_forward(V, up, F=np.asarray(F)) if forward is None else np.asarray(forward, float) / np.linalg.norm(forward)
+    fwd = detect_forward(V, up, F=np.asarray(F), name=name) if forward is None else np.asarray(forward, float) / np.linalg.norm(forward)
     left = np.cross(up, fwd)
     # mesh in the (left, up, forward) frame: x = left, y = up, z = forward
     R = np.stack([left, up, fwd])
@@ -166,48 +169,76 @@ def embed_skeleton(V: np.ndarray, F: np.ndarray, up=(0.0, 1.0, 0.0), forward=Non
         toe = front.mean(0) if len(front) else a + np.array([0, 0, 0.1 * H])
         joints[f"toe.{side}"] = np.array([toe[0], y0 + 0.02 * H, toe[2]])
 
-    # neck: narrowest trunk section between 75 % of the way crotch → top and 95 % of the height
-    ys = np.linspace(crotch + 0.6 * (y0 + H - crotch), rel(0.95), 40)
-    widths = []
-    for y in ys:
+    # armpits: going up from the waist, the first height where the trunk's section suddenly
+    # widens and stays wide (the arms join it); the shoulder joint sits just above, the neck is
+    # the narrowest section above the shoulders (searching only there keeps hats out of it)
+    def trunk_width(y):
         S = central_cluster(horizontal_slice(y, width=0.006))
-        widths.append(np.ptp(S[:, 0]) if len(S) > 2 else np.inf)
-    neck_y = float(ys[int(np.argmin(widths))])
+        return np.ptp(S[:, 0]) if len(S) > 2 else np.inf
+
+    ys = np.linspace(crotch + 0.08 * H, rel(0.95), 70)
+    widths = np.array([trunk_width(y) for y in ys])
+    waist = float(np.median(widths[: max(3, len(ys) // 6)]))
+    wide = widths > 1.6 * waist
+    run = np.array([wide[k:k + 4].all() for k in range(len(ys))])
+    armpit_y = float(ys[int(np.argmax(run))]) if run.any() else rel(0.72)
+    below = ys[ys < armpit_y - 0.01 * H]
+    torso_half = 0.5 * trunk_width(below[-1]) if len(below) else 0.12 * H
+    if not np.isfinite(torso_half):
+        torso_half = 0.12 * H
+    tips = {}
+    for side, s_ in (("L", 1.0), ("R", -1.0)):
+        upper = P[(P[:, 1] > crotch) & ((P[:, 0] - cx) * s_ > torso_half)]
+        if len(upper) == 0:
+            raise UserError(f"{name}: expected arms held away from the body (T- or A-pose); none on the {side} side")
+        tips[side] = upper[int(np.argmax((upper[:, 0] - cx) * s_))]
+        reach = (tips[side][0] - cx) * s_
+        if reach < 0.2 * H:
+            raise UserError(f"{name}: expected a T- or A-pose: the {side} hand reaches only {reach / H:.0%} of the height out")
+    # the lower the arms hang (A-pose), the deeper the armpit lies below the shoulder joint
+    drop = np.mean([max(armpit_y - t[1], 0.0) / max(abs(t[0] - cx) - torso_half, 1e-9) for t in tips.values()])
+    shoulder_y = armpit_y + (ARMPIT_TO_SHOULDER + ARMPIT_SLOPE * np.sin(np.arctan(drop))) * H
+    above = (ys > shoulder_y) & (ys < shoulder_y + 0.16 * H)
+    neck_y = float(ys[above][int(np.argmin(widths[above]))]) if above.any() else shoulder_y + 0.075 * H
     neck_sec = central_cluster(horizontal_slice(neck_y, width=0.006))
     neck_c = _section_centroid(neck_sec, np.array([cx, neck_y, 0.0]))
-    shoulder_y = neck_y - 0.075 * H
-    arm_pit = central_cluster(horizontal_slice(shoulder_y - 0.06 * H, width=0.01))
-    torso_half = 0.5 * np.ptp(arm_pit[:, 0]) if len(arm_pit) > 2 else 0.12 * H
     torso_z = _section_centroid(central_cluster(horizontal_slice(shoulder_y, width=0.01)), neck_c)[2]
 
     for side, s in (("L", 1.0), ("R", -1.0)):
-        sh = np.array([cx + s * max(torso_half - 0.025 * H, 0.05 * H), shoulder_y, torso_z])
-        upper = P[(P[:, 1] > crotch) & ((P[:, 0] - cx) * s > torso_half)]
-        if len(upper) == 0:
-            raise UserError(f"{name}: expected arms held away from the body (T- or A-pose); none on the {side} side")
-        tip = upper[int(np.argmax((upper[:, 0] - cx) * s))]
-        reach = (tip[0] - cx) * s
-        if reach < 0.2 * H:
-            raise UserError(f"{name}: expected a T- or A-pose: the {side} hand reaches only {reach / H:.0%} of the height out")
-        axis = tip - sh
-        length = np.linalg.norm(axis)
-        axis /= length
+        tip = tips[side]
         fr = np.cumsum(ARM) / ARM.sum()
-        pts = []
-        for f in fr[:2]:
-            q = sh + f * length * axis
-            seg = trimesh.intersections.mesh_plane(tm, axis, q)
-            mids = seg.mean(1) if len(seg) else np.zeros((0, 3))
-            near = mids[np.linalg.norm(mids - q, axis=1) < 0.08 * H]
-            pts.append(_section_centroid(near, q))
+
+        def arm_sections(sh):
+            axis = tip - sh
+            length = np.linalg.norm(axis)
+            axis = axis / length
+            pts = []
+            for f in fr[:2]:
+                q = sh + f * length * axis
+                seg = trimesh.intersections.mesh_plane(tm, axis, q)
+                mids = seg.mean(1) if len(seg) else np.zeros((0, 3))
+                near = mids[np.linalg.norm(mids - q, axis=1) < 0.08 * H]
+                pts.append(_section_centroid(near, q))
+            return pts, axis, length
+
+        sh = np.array([cx + s * max(torso_half - 0.025 * H, 0.05 * H), shoulder_y, torso_z])
+        (el, wr), _, _ = arm_sections(sh)
+        # the shoulder lies on the arm's medial axis (the line through the elbow and wrist
+        # sections), at the shoulder height: it moves out from inside the torso's outline
+        d = el - wr
+        if abs(d[1]) > 1e-6 * H and np.sign(d[1]) >= 0:
+            x_axis = el[0] + (shoulder_y - el[1]) * d[0] / d[1]
+            if 0.05 * H <= (x_axis - cx) * s <= (el[0] - cx) * s:
+                sh[0] = x_axis
+        pts, axis, length = arm_sections(sh)
         joints[f"shoulder.{side}"] = sh
         joints[f"elbow.{side}"], joints[f"wrist.{side}"] = pts
         joints[f"hand_tip.{side}"] = sh + (fr[1] + 0.6 * (1 - fr[1])) * length * axis
         joints[f"clav.{side}"] = np.array([cx + s * 0.012 * H, shoulder_y - 0.01 * H, torso_z + 0.02 * H])
 
     hips = 0.5 * (joints["hip.L"] + joints["hip.R"])
-    neck_head = np.array([cx, shoulder_y + 0.03 * H, neck_c[2]])
     head_head = np.array([cx, neck_y + 0.02 * H, neck_c[2]])
+    neck_head = np.array([cx, min(shoulder_y + 0.03 * H, head_head[1] - 0.02 * H), neck_c[2]])
     top = np.array([cx, y0 + H, neck_c[2]])
 
     def trunk_point(frac):

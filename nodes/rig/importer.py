@@ -192,7 +192,7 @@ def _import_gltf(src: Path, out: Path, name: str, units: str | None, up, forward
                         f"{len(m.joint_names)} bones ({', '.join(m.joint_names[:6])}{' …' if len(m.joint_names) > 6 else ''}); "
                         f"name them with --bone JOINT=BONE")
     if forward is None:
-        forward = detect_forward(V, up, heads[[found["foot.L"], found["foot.R"]]], F=m.faces)
+        forward = detect_forward(V, up, heads[[found["foot.L"], found["foot.R"]]], F=m.faces, name=str(src))
     left = np.cross(up, forward)
     notes = []
     lat = (heads[found["upperarm.L"]] - heads[found["upperarm.R"]]) @ left
@@ -323,8 +323,8 @@ def _import_bare(src: Path, out: Path, name: str, units: str | None, up, forward
     up = np.array([0.0, 1.0, 0.0]) if up is None else up
     height = float(np.ptp(V @ up))
     u = _guess_units(height, src, units, allow_any=True)
-    joints = embed_skeleton(V, F, up, forward, name=str(src))
-    fwd = forward if forward is not None else detect_forward(V, up, F=F)
+    fwd = forward if forward is not None else detect_forward(V, up, F=F, name=str(src))
+    joints = embed_skeleton(V, F, up, fwd, name=str(src))
     licences = _copy_licences(src, out)
     rig_file = _write_rig(out, name,
                           [f"{src.name}: skeleton embedded by `depthpuppet rig import` (no skeleton in the file);",

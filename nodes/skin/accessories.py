@@ -13,7 +13,9 @@ What an artist does, done automatically (the roles are decided from geometry alo
   nearest body vertex (the "nearest surface" weight transfer of Blender's Data Transfer
   modifier), so cloth and skin move together;
 * **rigid** (encloses no bone): moves rigidly with one bone — the bone that dominates the body
-  surface under it (the area-weighted mean of the transferred weights), weight 1.
+  surface under it (the area-weighted mean of the transferred weights), weight 1 — unless no
+  bone carries half of that surface (a strap or scarf across several bones): then it follows
+  the body like a layer.
 
 Rays are cast with :class:`~nodes.skin.visibility.MeshOccluder`.
 """
@@ -61,7 +63,7 @@ def piece_roles(V, F, comp, n_comp, heads, tails, bone_point=None):
     V = np.asarray(V, float)
     face_comp = comp[F[:, 0]]
     height = float(np.linalg.norm(V.max(0) - V.min(0))) or 1.0
-    reach = 0.35 * height
+    reach = height              # any distance within the character
     roles = np.array(["rigid"] * n_comp, dtype=object)
     encl = np.zeros(n_comp, dtype=bool)
     rays = _bone_rays(np.asarray(heads, float), np.asarray(tails, float), reach)
@@ -103,6 +105,7 @@ def _nearest_bone_points(P, heads, tails):
     return out
 
 
+RIGID_SHARE = 0.5    # a rigid piece's bone must carry at least this share of the body under it
 SMOOTHING = 20    # Laplacian smoothing passes over a layer's transferred weights
 
 
@@ -161,6 +164,10 @@ def accessory_weights(V, F, W, comp, n_comp, heads, tails, roles=None):
             W[vs] = _smooth_on_piece(transferred, vs, F)
         else:
             mean = (transferred * area[vs, None]).sum(0)
-            W[vs] = 0.0
-            W[vs, int(np.argmax(mean))] = 1.0
+            mean /= max(mean.sum(), 1e-300)
+            if mean.max() >= RIGID_SHARE:
+                W[vs] = 0.0
+                W[vs, int(np.argmax(mean))] = 1.0
+            else:           # a long piece across several bones (a strap, a scarf): it follows them
+                W[vs] = _smooth_on_piece(transferred, vs, F)
     return W

@@ -36,8 +36,6 @@ class SkinNode(Node):
 
     def setup(self) -> None:
         from nodes.rig import load_rig
-        from nodes.skin.dqs import DualQuaternionSkinner
-        from nodes.skin.lbs import LinearBlendSkinner
         from nodes.skin.rig_weights import rig_weights
 
         _one_blas_thread()
@@ -50,9 +48,12 @@ class SkinNode(Node):
         rest = sw.vertices.astype(np.float32)
         rest_normals = None
         if p.normals:
-            import trimesh
-            rest_normals = trimesh.Trimesh(sw.vertices, sw.faces, process=False).vertex_normals
-        skinner = DualQuaternionSkinner if p.skinning == "dqs" else LinearBlendSkinner
+            from nodes.skin.mesh_cleanup import vertex_normals   # no trimesh import at start-up
+            rest_normals = vertex_normals(sw.vertices, sw.faces)
+        if p.skinning == "dqs":      # import only the skinner used (dqs pulls in scipy's Rotation)
+            from nodes.skin.dqs import DualQuaternionSkinner as skinner
+        else:
+            from nodes.skin.lbs import LinearBlendSkinner as skinner
         self.skin = skinner(rest, sw.indices, sw.weights, self.rig.n_joints, rest_normals=rest_normals)
         self.parents = self.rig.parents
         self.rest_positions = self.rig.rest_positions

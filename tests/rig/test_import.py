@@ -99,7 +99,7 @@ def test_bad_input_is_one_line(shared_data, tmp_path):
     (tmp_path / "nobuf.gltf").write_text(json.dumps(d))
     (tmp_path / "blob.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 3 4\nf 1 4 2\nf 2 4 3\n")
     expect = {"creature.glb": "not a humanoid skeleton", "units.glb": "mismatched units",
-              "trunc.glb": "truncated", "nobuf.gltf": "missing buffer file", "blob.obj": "expected"}
+              "trunc.glb": "truncated", "nobuf.gltf": "missing buffer file", "blob.obj": "give --forward"}
     for name, what in expect.items():
         res = cli("import", str(tmp_path / name), "-o", str(tmp_path / ("out_" + name)), "--no-build")
         err = res.stderr.strip()
