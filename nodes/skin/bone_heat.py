@@ -14,15 +14,24 @@ measurably closer to artists' weights than Pinocchio's nearest-*visible*-bone on
 mass matrix M makes the system symmetric: ``(L + M H) wᵢ = M H pᵢ``. The matrix is the same for
 every bone: it is factored once (SuperLU, COLAMD ordering) and back-solved for all bones at once.
 
-**c = 4** (``HEAT_CONSTANT``) against the area-normalised Laplacian — Blender's value in that
-normalisation (Pinocchio's is ≈ 3, libigl's 1). On a tube of radius r around a joint the weight
+**c = 8** (``HEAT_CONSTANT``) against the area-normalised Laplacian (Pinocchio's is ≈ 3,
+libigl's 1, Blender's 4 in this normalisation). On a tube of radius r around a joint the weight
 falls off as exp(−√c · z / r) along the tube: larger c, sharper joints. Distances are *facing*
 distances (``facing=True``, see :func:`point_segment_distances`): d / ½(1.001 + cos θ), θ between
 the vertex normal and the direction from the bone, so a surface turned away from a bone (the face,
-seen from the neck) does not take it. Measured on the MakeHuman body and RiggedFigure against
-their artists' weights (``tests/benchmarks/bench_skin.py``), facing distances with c = 4 give the
-smallest p95 deformation error of the variants tried (c ∈ {1, 3, 4, 6, 10}, facing on/off), and
-reproduce Blender 3.4's bone heat to a mean per-vertex L1 of 0.02.
+seen from the neck) does not take it. Measured against the artists' weights over 97 retargeted
+mocap poses (``tests/benchmarks/bench_characters.py``; deformation mean / p95 mm):
+
+=========================  ==============  ==============  ==============  ===================
+c                           MakeHuman       Male Base Mesh  RiggedFigure    Witch (body)
+=========================  ==============  ==============  ==============  ===================
+4                           1.71 / 9.14     1.20 / 7.36     5.49 / 26.1     0.88 / 3.90
+6                           1.53 / 8.54     1.14 / 6.18     5.84 / 27.9     0.95 / 4.13
+8                           1.47 / 8.28     1.20 / 6.57     6.17 / 29.5     1.04 / 5.01
+Blender 3.4 bone heat       1.5 / 8.8       2.3 / 13.6      9.7 / 46.5      fails (no weights)
+=========================  ==============  ==============  ==============  ===================
+
+c = 8 is the smallest value tried at or below Blender on every character.
 
 Behaviour on imperfect meshes (documented and tested):
 
@@ -58,7 +67,7 @@ from .visibility import MeshOccluder
 
 __all__ = ["HEAT_CONSTANT", "bone_heat_weights", "point_segment_distances", "top_influences"]
 
-HEAT_CONSTANT = 4.0
+HEAT_CONSTANT = 8.0
 TIE_TOLERANCE = 1e-4
 WEIGHT_THRESHOLD = 0.01
 FACING = True
