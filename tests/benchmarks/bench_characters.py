@@ -122,7 +122,26 @@ def embedding_rows(rig, V, F):
                     f"{s}_KNEE": heads[f"lowerleg.{s}"], f"{s}_FOOT": heads[f"foot.{s}"]})
     err = {k: float(np.linalg.norm(emb[k] - rig.landmarks[k].position)) for k in SENSOR_15}
     worst = max(err, key=err.get)
-    return np.mean(list(err.values())), err[worst], worst
+    return np.mean(list(err.values())), err[worst], worst, J
+
+
+def embedded_deformation(rig, V, artist, mats, J, stride, tmp):
+    """The mesh driven by the embedded skeleton (its own heat weights, the same mocap retargeted
+    onto it) vs driven by the artist's skeleton and weights: (mean, p95) metres per vertex."""
+    from bench_skin import mocap_poses
+    from nodes.rig import load_rig
+    from nodes.rig.importer import _write_rig
+    from nodes.skin.rig_weights import rig_weights
+    out = Path(tmp) / f"{rig.name}_embedded"
+    out.mkdir(exist_ok=True)
+    f = _write_rig(out, f"{rig.name}_embedded", ["embedded skeleton (benchmark)"], J,
+                   [f"mesh: {Path(rig.mesh_path).resolve()}", f"mesh_units: {rig.mesh_scale}"],
+                   np.asarray(rig.up, float), np.asarray(rig.forward, float))
+    erig = load_rig(f)
+    W = rig_weights(erig, "heat").dense.astype(float)
+    emats = mocap_poses(erig, stride)[0]
+    d = np.linalg.norm(posed(V, W, emats) - posed(V, artist, mats), axis=2)
+    return d.mean(), np.percentile(d, 95)
 
 
 def cold_start(repeats):
@@ -205,7 +224,10 @@ def main(argv=None) -> int:
                   ["weights", "L1 mean / p95", "dominant bone differs", "body: deformation mean / p95",
                    "accessories: deformation mean / p95", "accessory max edge stretch"], rows)
             e = embedding_rows(rig, V, F)
-            emb.append([name, f"{100 * e[0]:.1f}", f"{100 * e[1]:.1f} ({e[2]})"])
+            dm, dp = embedded_deformation(rig, V, artist, mats, e[3], args.stride, tmp)
+            H = height(rig, V)
+            emb.append([name, f"{100 * e[0]:.1f}", f"{100 * e[1]:.1f} ({e[2]})",
+                        f"{1e3 * dm:.0f} / {1e3 * dp:.0f} mm ({100 * dm / H:.1f} / {100 * dp / H:.1f} %)"])
     if emb:
         table("embedding: 15 sensor joints of the embedded skeleton vs the artist's (cm)",
               ["character", "mean", "max (joint)"], emb)
