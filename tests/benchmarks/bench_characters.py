@@ -140,8 +140,10 @@ def embedded_deformation(rig, V, artist, mats, J, stride, tmp):
     erig = load_rig(f)
     W = rig_weights(erig, "heat").dense.astype(float)
     emats = mocap_poses(erig, stride)[0]
-    d = np.linalg.norm(posed(V, W, emats) - posed(V, artist, mats), axis=2)
-    return d.mean(), np.percentile(d, 95)
+    diff = posed(V, W, emats) - posed(V, artist, mats)
+    d = np.linalg.norm(diff, axis=2)
+    c = np.linalg.norm(diff - diff.mean(1, keepdims=True), axis=2)
+    return d.mean(), np.percentile(d, 95), c.mean(), np.percentile(c, 95)
 
 
 def cold_start(repeats):
@@ -224,13 +226,16 @@ def main(argv=None) -> int:
                   ["weights", "L1 mean / p95", "dominant bone differs", "body: deformation mean / p95",
                    "accessories: deformation mean / p95", "accessory max edge stretch"], rows)
             e = embedding_rows(rig, V, F)
-            dm, dp = embedded_deformation(rig, V, artist, mats, e[3], args.stride, tmp)
+            dm, dp, cm, cp = embedded_deformation(rig, V, artist, mats, e[3], args.stride, tmp)
             H = height(rig, V)
             emb.append([name, f"{100 * e[0]:.1f}", f"{100 * e[1]:.1f} ({e[2]})",
-                        f"{1e3 * dm:.0f} / {1e3 * dp:.0f} mm ({100 * dm / H:.1f} / {100 * dp / H:.1f} %)"])
+                        f"{1e3 * dm:.0f} / {1e3 * dp:.0f} mm ({100 * dm / H:.1f} / {100 * dp / H:.1f} %)",
+                        f"{1e3 * cm:.0f} / {1e3 * cp:.0f} mm ({100 * cm / H:.1f} / {100 * cp / H:.1f} %)"])
     if emb:
-        table("embedding: 15 sensor joints of the embedded skeleton vs the artist's (cm)",
-              ["character", "mean", "max (joint)"], emb)
+        table("embedding: 15 sensor joints of the embedded skeleton vs the artist's (cm); the mesh driven "
+              "by the embedded skeleton + heat weights vs by the artist's skeleton + weights (raw; and with "
+              "each pose's mean offset removed: the root sits elsewhere)",
+              ["character", "joint error mean", "max (joint)", "deformation mean / p95", "offset removed"], emb)
     cold_start(args.repeats)
     return 0
 
