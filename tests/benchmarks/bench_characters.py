@@ -180,6 +180,20 @@ def cold_start(repeats):
               f"min–max {min(starts):.2f}–{max(starts):.2f} s ({load()})")
 
 
+def ensure_blender() -> bool:
+    """Debian's blender (headless) for the side-by-side columns: installed here when we are root
+    and apt works (apt-get update first; ~300 MB), else those columns are skipped."""
+    if shutil.which("blender"):
+        return True
+    if os.geteuid() != 0 or not shutil.which("apt-get"):
+        return False
+    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
+    for cmd in (["apt-get", "update", "-qq"], ["apt-get", "install", "-y", "-qq", "--no-install-recommends", "blender"]):
+        if subprocess.run(cmd, env=env, capture_output=True).returncode != 0:
+            return False
+    return shutil.which("blender") is not None
+
+
 def main(argv=None) -> int:
     from bench_skin import blender_weights, height, machine, mocap_poses, table
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -191,7 +205,7 @@ def main(argv=None) -> int:
     if not MESHES.is_dir():
         print(f"skipped: {MESHES} not found")
         return 0
-    blender = args.blender and shutil.which("blender") is not None
+    blender = args.blender and ensure_blender()
     print(machine())
     print(f"Blender: {'yes' if blender else 'no (skipped)'}")
     from nodes.rig import load_rig
