@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -52,3 +53,19 @@ def test_mesh_in_other_units_than_the_joints_is_refused(tmp_path):
     res = run(str(tmp_path / "rig.yaml"))
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert "field 'mesh': expected the mesh in the joints' frame and units" in res.stderr
+
+
+def test_mesh_units_scale_the_mesh(tmp_path):
+    """A mesh in decimetres (MakeHuman's own unit) is used as it is with `mesh_units: dm`."""
+    text = (REPO / "rigs" / "makehuman" / "rig.yaml").read_text()
+    (tmp_path / "rig.yaml").write_text(text.replace("mesh: body.obj", "mesh: body_dm.obj\nmesh_units: dm"))
+    shutil.copy(REPO / "rigs" / "makehuman" / "default_weights.mhw", tmp_path)
+    lines = [("v " + " ".join(f"{10 * float(x):.5f}" for x in l.split()[1:]) if l.startswith("v ") else l)
+             for l in (REPO / "rigs" / "makehuman" / "body.obj").read_text().splitlines()]
+    (tmp_path / "body_dm.obj").write_text("\n".join(lines))
+    res = run(str(tmp_path / "rig.yaml"), "--weights", "artist")
+    assert res.returncode == 0, res.stderr
+    from nodes.rig import load_rig
+    from nodes.skin.rig_weights import rig_weights
+    sw = rig_weights(load_rig(tmp_path / "rig.yaml"), "artist")
+    assert np.ptp(sw.vertices[:, 1]) == pytest.approx(1.67, abs=0.02)        # metres again
