@@ -98,7 +98,7 @@ def weight_rows(rig, V, F, mats, weights: dict, artist):
         for part in (~acc, acc):
             if part.any():
                 x = dist[:, part]
-                row.append(f"{1e3 * x.mean():.1f} / {1e3 * np.percentile(x, 95):.1f} mm "
+                row.append(f"{1e3 * x.mean():.2f} / {1e3 * np.percentile(x, 95):.2f} mm "
                            f"({100 * x.mean() / H:.2f} / {100 * np.percentile(x, 95) / H:.2f} %)")
             else:
                 row.append("—")
