@@ -4,7 +4,9 @@ Implements the BVH format as read by Blender, MotionBuilder and the CMU converte
 Maddock, "Motion Capture File Formats Explained", 2001) and by :mod:`nodes.bag.bvh`:
 
 * **Hierarchy**: the rig's joints, depth first. ``OFFSET`` of a joint = its rest head minus its
-  parent's (the root's = its rest head), so the file's rest pose is the rig's rest pose; every
+  parent's; the root's is 0 0 0 and its position channels are absolute (readers differ on
+  whether a root OFFSET adds to them — Blender's does not, CMU's files use 0 — so 0 means the
+  same to all); every
   leaf gets an ``End Site`` at its bone's tail (Blender draws the last bones from it).
   Whitespace in joint names becomes ``_`` (a BVH name is one token).
 * **Channels**: the root has ``Xposition Yposition Zposition Zrotation Yrotation Xrotation``,
@@ -150,7 +152,7 @@ class BvhWriter:
                 lines.append("  " * depth[k] + "}")
             ind = "  " * depth[j]
             p = int(self.parents[j])
-            offset = self.rest[j] * s if p < 0 else (self.rest[j] - self.rest[p]) * s
+            offset = np.zeros(3) if p < 0 else (self.rest[j] - self.rest[p]) * s
             lines.append(f"{ind}{'ROOT' if p < 0 else 'JOINT'} {self.joint_names[j]}")
             lines.append(f"{ind}{{")
             lines.append(f"{ind}  OFFSET {' '.join(f.format(v) for v in offset)}")
