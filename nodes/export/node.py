@@ -58,7 +58,7 @@ class ExportNode(Node):
         self._last_seq: dict[int, int] = {}
         self.subscribe("/pose", msg.Pose, self.on_pose, queue=p.queue)
         if gltf is not None and p.checkpoint > 0:
-            self.timer(p.checkpoint, self.writer.checkpoint)
+            self.timer(p.checkpoint, self._checkpoint)
         self.timer(1.0, self._update_diagnostics)
         self.log.info("exporting /pose of rig %s to %s", self.rig.name,
                       " and ".join(str(x) for x in (self.writer.bvh_path, self.writer.gltf_path) if x))
@@ -80,6 +80,12 @@ class ExportNode(Node):
             return
         if not self.writer.add(m.stamp, m.rotations, m.root_translation):
             self._drop("stamp", f"stamp {m.stamp:.6f} not after the previous pose's")
+
+    def _checkpoint(self) -> None:
+        try:
+            self.writer.checkpoint()
+        except UserError as e:     # e.g. disk full: the BVH goes on; the GLB is tried again later
+            self.log.warning("GLB checkpoint failed: %s", e)
 
     def _drop(self, kind: str, why: str) -> None:
         self.dropped[kind] += 1

@@ -18,7 +18,6 @@ The one place that turns a stream of poses into files, used by the ``export`` no
 from __future__ import annotations
 
 import logging
-import os
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,15 +44,22 @@ def missing_periods(dt: float, period: float) -> int:
 
 
 def check_writable(path: str | Path, what: str) -> Path:
-    """The output path, or a UserError naming it when it cannot be written."""
+    """The output path, or a UserError naming it when it cannot be written (tried for real: a
+    permission check alone says yes to root on a read-only file system)."""
     p = Path(path).expanduser()
     parent = p.parent if str(p.parent) else Path(".")
     if p.is_dir():
         raise UserError(f"{path}: {what}: is a directory, expected a file name")
     if not parent.is_dir():
         raise UserError(f"{path}: {what}: folder {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK) or (p.exists() and not os.access(p, os.W_OK)):
-        raise UserError(f"{path}: {what}: not writable (permission denied)")
+    existed = p.exists()
+    try:
+        with open(p, "ab"):
+            pass
+    except OSError as e:
+        raise UserError(f"{path}: {what}: cannot write ({e.strerror})") from None
+    if not existed:
+        p.unlink()
     return p
 
 
@@ -138,14 +144,20 @@ class TakeWriter:
             return False
         m = self.mesh
         rig = self.rig
+        try:
+            self._write_glb(m, rig)
+        except OSError as e:
+            raise UserError(f"{self.gltf_path}: glTF output: cannot write ({e.strerror})") from None
+        self._gltf_frames = self.frames
+        return True
+
+    def _write_glb(self, m, rig) -> None:
         write_glb(self.gltf_path, joint_names=rig.joint_names, parents=rig.parents,
                   rest_positions=rig.rest_positions, times=np.asarray(self.stamps),
                   rotations=np.stack(self.rotations), root_translations=np.stack(self.translations),
                   vertices=None if m is None else m.vertices, faces=None if m is None else m.faces,
                   joint_indices=None if m is None else m.indices, joint_weights=None if m is None else m.weights,
                   name=rig.name)
-        self._gltf_frames = self.frames
-        return True
 
     def close(self) -> None:
         """Final frame time and count in the BVH; the GLB with every frame."""
