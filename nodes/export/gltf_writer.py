@@ -135,7 +135,8 @@ def write_glb(path: str | Path, *, joint_names, parents, rest_positions, times, 
         raise ValueError(f"expected ({T}, {J}, 4) rotations and ({T}, 3) root translations, got {q.shape}, {tr.shape}")
     if T == 0:
         raise ValueError("no frames to write")
-    if T > 1 and not (np.diff(times.astype(np.float32)) > 0).all():
+    rel = (times - times[0]).astype(np.float32)     # stamps are epoch seconds: float32 only relative
+    if T > 1 and not (np.diff(rel) > 0).all():
         raise ValueError("keyframe times must increase strictly (in float32)")
     root = int(np.flatnonzero(parents < 0)[0])
 
@@ -180,7 +181,7 @@ def write_glb(path: str | Path, *, joint_names, parents, rest_positions, times, 
         scene_nodes.append(len(doc.nodes) - 1)
     doc.scenes.append(gl.Scene(name=name, nodes=scene_nodes))
 
-    t_acc = blob.add((times - times[0]).astype(np.float32), _FLOAT, gl.SCALAR, minmax=True)
+    t_acc = blob.add(rel, _FLOAT, gl.SCALAR, minmax=True)
     qc = continuous_quaternions(q)
     q_xyzw = qc[..., [1, 2, 3, 0]]
     q_xyzw /= np.linalg.norm(q_xyzw, axis=-1, keepdims=True)

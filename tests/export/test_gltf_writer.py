@@ -36,7 +36,7 @@ def character(tmp_path_factory):
     rot = rot.reshape(T, rig.n_joints, 4)
     rot[1::2] *= -1          # the same rotations with flipped signs: the writer must make them continuous
     # irregular timing with a gap: keyframes keep it
-    times = 1000.0 + np.cumsum(np.r_[0, np.full(T - 1, 1 / 30)]) + np.r_[np.zeros(20), np.full(T - 20, 0.2)]
+    times = 1.7e9 + np.cumsum(np.r_[0, np.full(T - 1, 1 / 30)]) + np.r_[np.zeros(20), np.full(T - 20, 0.2)]
     tr = rng.normal(0, 0.1, (T, 3))
     path = tmp_path_factory.mktemp("glb") / "character.glb"
     write_glb(path, joint_names=rig.joint_names, parents=rig.parents, rest_positions=rig.rest_positions,
