@@ -125,16 +125,24 @@ def _export(args) -> int:
     stages, default_rig = chain_settings(args.settings, args.overrides)
     rig = _choose_rig(args, bag, default_rig)
     quiet = args.no_progress
-    bar = tqdm(desc=f"reading {bag.name}", unit="msg", disable=quiet or None, leave=False, file=sys.stderr)
+    bars: dict[str, tqdm] = {}
+    titles = {"read": (f"reading {bag.name}", "msg"), "chain": ("clean → retarget → filter", "frame")}
 
-    def progress(n: int) -> None:
-        bar.update(n - bar.n)
+    def progress(stage: str, done: int, total: int | None) -> None:
+        if stage not in bars:
+            for b in bars.values():
+                b.close()
+            desc, unit = titles[stage]
+            bars[stage] = tqdm(desc=desc, unit=unit, total=total, disable=quiet or None, leave=False,
+                               file=sys.stderr)
+        bars[stage].update(done - bars[stage].n)
 
     try:
         take = read_take(bag, rig, clean=stages["clean"], retarget=stages["retarget"], filter=stages["filter"],
                          progress=progress)
     finally:
-        bar.close()
+        for b in bars.values():
+            b.close()
     writer = TakeWriter(rig, bvh=args.bvh, gltf=args.gltf, units=args.units, weights=args.weights,
                         period=take.frame_time)
     try:

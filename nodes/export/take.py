@@ -61,10 +61,10 @@ def check_pose(rig, m: msg.Pose, where: str) -> None:
 
 
 def read_take(path: str | Path, rig, *, clean=None, retarget=None, filter=None,
-              progress: Callable[[int], None] | None = None) -> Take:
+              progress: Callable[[str, int, int | None], None] | None = None) -> Take:
     """Read the poses of ``path`` for ``rig`` (see the module doc). ``clean``/``retarget``/
-    ``filter`` are the node parameters for the /skeleton chain; ``progress(n)`` is called with
-    the number of messages read so far, now and then."""
+    ``filter`` are the node parameters for the /skeleton chain; ``progress(stage, done, total)``
+    is called now and then (stage "read": messages so far; "chain": skeletons processed)."""
     reader = BagReader(path)
     poses: list[msg.Pose] = []
     skeletons: list[msg.Skeleton] = []
@@ -79,9 +79,9 @@ def read_take(path: str | Path, rig, *, clean=None, retarget=None, filter=None,
             skeletons.append(bm.decode())
         n += 1
         if progress is not None and n % 64 == 0:
-            progress(n)
+            progress("read", n, None)
     if progress is not None:
-        progress(n)
+        progress("read", n, None)
     if poses:
         bad = next((m for m in poses if m.rig != rig.name or m.rotations.shape != (rig.n_joints, 4)), None)
         if bad is not None:
@@ -91,8 +91,13 @@ def read_take(path: str | Path, rig, *, clean=None, retarget=None, filter=None,
     elif skeletons:
         if clean is None or retarget is None or filter is None:
             raise ValueError("a /skeleton bag needs the clean, retarget and filter parameters")
+        def fed():
+            for k, m in enumerate(skeletons, 1):
+                yield m
+                if progress is not None and (k % 64 == 0 or k == len(skeletons)):
+                    progress("chain", k, len(skeletons))
         frames = [(f.stamp, f.rotations, f.root_translation, f.joint_flags, f.flags)
-                  for f in run_chain(skeletons, rig, clean, retarget, filter)]
+                  for f in run_chain(fed(), rig, clean, retarget, filter)]
         source = "/skeleton"
         if not frames:
             raise UserError(f"{path}: /skeleton: none of {len(skeletons)} skeletons is a usable "

@@ -135,6 +135,22 @@ def test_rig_that_does_not_match_the_poses(pose_bag, tmp_path):
     assert not (tmp_path / "x.bvh").exists()
 
 
+def test_the_bags_rig_is_found_when_none_is_given(tmp_path):
+    rig = load_rig("rigs/riggedfigure/rig.yaml")
+    bag = tmp_path / "rf.mcap"
+    q, tr = random_poses(rig, 5, seed=2, spread=0.5)
+    with BagWriter(bag) as w:
+        for t in range(5):
+            w.add("/pose", msg.Pose(rig=rig.name, rotations=q[t].astype(np.float32),
+                                    root_translation=tr[t].astype(np.float32),
+                                    joint_flags=np.zeros(rig.n_joints, np.uint8), stamp=10 + t / 30))
+    r = depthpuppet("export", str(bag), "--bvh", str(tmp_path / "rf.bvh"), "--no-progress")
+    assert r.returncode == 0 and "rig riggedfigure" in r.stdout, r.stderr
+    back = read_bvh(tmp_path / "rf.bvh", unit_m=1.0)
+    idx = [back.index(n) for n in rig.joint_names]
+    assert angle_deg(quaternions_to_matrices(q), bvh_local_rotations(back)[:, idx]).max() <= 0.01
+
+
 def test_not_a_bag(tmp_path):
     bad = tmp_path / "take.mcap"
     bad.write_text("hello")
