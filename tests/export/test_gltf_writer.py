@@ -99,6 +99,22 @@ def test_skin_animation_and_timing_are_what_was_given(character):
             assert np.allclose(out, rig.rest_positions[rig.root] + character["tr"], atol=1e-6)
 
 
+@pytest.mark.parametrize("rig_file, weights", [("rigs/riggedfigure/rig.yaml", "heat"),
+                                               ("rigs/riggedfigure/rig.yaml", "artist"),
+                                               ("rigs/makehuman/rig.yaml", "artist")])
+def test_other_characters_and_artist_weights_validate(rig_file, weights, tmp_path, gltf_validator):
+    from nodes.export.take_writer import TakeWriter
+    rig = load_rig(rig_file)
+    w = TakeWriter(rig, gltf=tmp_path / "c.glb", weights=weights)
+    rng = np.random.default_rng(1)
+    for t in range(10):
+        w.add(1.7e9 + t / 30, Rotation.from_rotvec(rng.normal(0, 0.3, (rig.n_joints, 3))).as_quat(scalar_first=True),
+              rng.normal(0, 0.1, 3))
+    w.close()
+    issues = validate_gltf(gltf_validator, tmp_path / "c.glb")["issues"]
+    assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"][:5]
+
+
 def test_skeleton_only_rig_gives_a_valid_glb(tmp_path, gltf_validator):
     rig = load_rig("rigs/humanoid/rig.yaml")
     T = 5
