@@ -57,11 +57,22 @@ class ExportNode(Node):
         self.dropped = {"wrong_rig": 0, "invalid": 0, "stamp": 0}
         self._last_seq: dict[int, int] = {}
         self.subscribe("/pose", msg.Pose, self.on_pose, queue=p.queue)
+        self.subscribe("/rig", msg.Rig, self.on_rig, queue=4)
         if gltf is not None and p.checkpoint > 0:
             self.timer(p.checkpoint, self._checkpoint)
         self.timer(1.0, self._update_diagnostics)
         self.log.info("exporting /pose of rig %s to %s", self.rig.name,
                       " and ".join(str(x) for x in (self.writer.bvh_path, self.writer.gltf_path) if x))
+
+    def on_rig(self, m: msg.Rig) -> None:
+        """The graph's rig (latched, from the retarget) must be the one exported: say so at once."""
+        rest = np.asarray(m.rest_positions, dtype=np.float64)
+        if (m.name != self.rig.name or tuple(m.joint_names) != tuple(self.rig.joint_names)
+                or rest.shape != self.rig.rest_positions.shape
+                or not np.allclose(rest, self.rig.rest_positions, atol=1e-5)):
+            self.log.warning("the graph's /rig is '%s' (%d joints), this exporter's rig file %s is '%s' (%d joints): "
+                             "its poses will be dropped; run with -p rig=<that rig's file>", m.name,
+                             len(m.joint_names), self.rig.path, self.rig.name, self.rig.n_joints)
 
     def on_pose(self, m: msg.Pose) -> None:
         self.received += 1

@@ -149,6 +149,25 @@ def test_glb_mesh_in_blender_is_the_skin_nodes_mesh(live, blender_import):
     assert compared == len(frames)
 
 
+def test_node_refuses_an_unwritable_output_with_one_line(tmp_path):
+    with spawn(["depthpuppet", "run", "export", "-p", "bvh=/proc/live.bvh", "-p", "gltf="]) as node:
+        code = node.wait(timeout=120)
+    lines = [ln for ln in node.output.splitlines() if ln.strip()]
+    assert code == 2 and len(lines) == 1 and "/proc/live.bvh" in lines[0] and "cannot write" in lines[0], node.output
+    with spawn(["depthpuppet", "run", "export", "-p", "bvh=", "-p", "gltf="]) as node:
+        assert node.wait(timeout=120) == 2 and "at least one output" in node.output, node.output
+
+
+def test_export_include_is_a_valid_launch_file(tmp_path, repo_root):
+    wrapper = tmp_path / "w.yaml"
+    wrapper.write_text(f"include:\n  - {repo_root / 'launch' / 'demo.yaml'}\n"
+                       f"  - {{file: {repo_root / 'launch' / 'export.yaml'}, args: {{bvh: {tmp_path / 'a.bvh'}}}}}\n")
+    with spawn(["depthpuppet", "launch", str(wrapper), "--check"]) as check:
+        assert check.wait(timeout=60) == 0, check.output
+    exporter = next(ln for ln in check.output.splitlines() if ln.startswith("exporter: export"))
+    assert str(tmp_path / "a.bvh") in exporter and "rigs/makehuman/rig.yaml" in exporter, exporter
+
+
 def test_offline_chain_makes_the_graphs_poses(live):
     """`depthpuppet export` of a /skeleton bag runs the same filter and retarget code with the demo
     graph's settings: its poses are the running graph's /pose, frame for frame."""
@@ -179,6 +198,9 @@ def test_sigkill_keeps_the_bvh_frames_and_the_last_glb_checkpoint(tmp_path):
         # another rig's pose and a malformed one: counted, dropped, the node goes on
         pub.publish(msg.Pose(rig="other", rotations=np.tile(np.float32([1, 0, 0, 0]), (5, 1)),
                              root_translation=np.zeros(3, np.float32), joint_flags=np.zeros(5, np.uint8), stamp=1.0))
+        with TopicPublisher("/rig", msg.Rig, latched=True) as rig_pub:
+            rig_pub.publish(load_rig("rigs/riggedfigure/rig.yaml").to_message())
+            node.wait_for_output("the graph's /rig is 'riggedfigure'", timeout=30)
         bad = np.tile(np.float32([1, 0, 0, 0]), (rig.n_joints, 1))
         bad[3] = [np.nan, 0, 0, 0]
         pub.publish(msg.Pose(rig=rig.name, rotations=bad, root_translation=np.zeros(3, np.float32),
