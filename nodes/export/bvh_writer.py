@@ -30,7 +30,6 @@ never exceeds them — any BVH reader loads it. :meth:`BvhWriter.close` writes t
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -218,8 +217,7 @@ class BvhWriter:
             return
         self._file.seek(self._count_at)
         self._file.write(str(self.frames).ljust(_COUNT_WIDTH).encode())
-        self._file.flush()
-        os.fsync(self._file.fileno())
+        self._file.flush()      # no fsync: it can take seconds on a busy disk, and a stop must be quick
         self._file.close()
 
     def __enter__(self) -> "BvhWriter":

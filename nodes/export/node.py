@@ -111,6 +111,8 @@ class ExportNode(Node):
     def teardown(self) -> None:
         if not hasattr(self, "writer"):
             return
+        t0 = time.perf_counter()
         self.writer.close()
-        self.log.info("wrote %s; received %d /pose, %d missed (sequence gaps), %d dropped",
-                      self.writer.summary(), self.received, self.missed, sum(self.dropped.values()))
+        self.log.info("wrote %s; received %d /pose, %d missed (sequence gaps), %d dropped; finalised in %.0f ms",
+                      self.writer.summary(), self.received, self.missed, sum(self.dropped.values()),
+                      (time.perf_counter() - t0) * 1e3)

@@ -27,7 +27,7 @@ import numpy as np
 from nodes.errors import UserError
 
 from .bvh_writer import UNITS, BvhWriter
-from .gltf_writer import write_glb
+from .gltf_writer import unit_normals, write_glb
 
 __all__ = ["TakeWriter", "check_writable", "missing_periods"]
 
@@ -69,6 +69,7 @@ class _Mesh:
     faces: np.ndarray
     indices: np.ndarray
     weights: np.ndarray
+    normals: np.ndarray      # computed once: every checkpoint (and the final write) reuses them
 
 
 class TakeWriter:
@@ -96,7 +97,7 @@ class TakeWriter:
         if self.gltf_path is not None and rig.mesh_path is not None:
             from nodes.skin.rig_weights import rig_weights
             sw = rig_weights(rig, weights)
-            self.mesh = _Mesh(sw.vertices, sw.faces, sw.indices, sw.weights)
+            self.mesh = _Mesh(sw.vertices, sw.faces, sw.indices, sw.weights, unit_normals(sw.vertices, sw.faces))
         self.bvh = None
         if self.bvh_path is not None:
             try:
@@ -157,10 +158,10 @@ class TakeWriter:
                   rotations=np.stack(self.rotations), root_translations=np.stack(self.translations),
                   vertices=None if m is None else m.vertices, faces=None if m is None else m.faces,
                   joint_indices=None if m is None else m.indices, joint_weights=None if m is None else m.weights,
-                  name=rig.name)
+                  normals=None if m is None else m.normals, name=rig.name)
 
     def close(self) -> None:
-        """Final frame time and count in the BVH; the GLB with every frame."""
+        """Final frame time and count in the BVH (first: it is quick), then the GLB with every frame."""
         if self.bvh is not None:
             if self._learn_period and self._steps:
                 self.bvh.set_frame_time(self.period)

@@ -82,7 +82,10 @@ def live(tmp_path_factory, repo_root):
 
 def summary(log: str) -> dict:
     m = SUMMARY.search(log)
-    assert m, log[-3000:]
+    if not m:
+        print(log)
+    assert m, "no summary line from the exporter (log printed above)"
+    print("exporter:", log[m.start():].splitlines()[0])
     held = re.search(r"(\d+) gap frames held", m.group(0))
     return dict(frames=int(m.group("frames")), received=int(m.group("received")), missed=int(m.group("missed")),
                 dropped=int(m.group("dropped")), held=int(held.group(1)) if held else 0)
