@@ -54,7 +54,7 @@ def frame_period(stamps: np.ndarray, default: float = 1.0 / 30.0) -> float:
 
 
 def check_pose(rig, m: msg.Pose, where: str) -> None:
-    """UserError unless ``m`` is a pose of ``rig`` (name and joint count) with finite values."""
+    """UserError unless ``m`` is a pose of ``rig`` (its name and joint count)."""
     if m.rig != rig.name or m.rotations.shape != (rig.n_joints, 4):
         raise UserError(f"{where}: /pose is for rig '{m.rig}' with {len(m.rotations)} joints; the rig "
                         f"{rig.path} is '{rig.name}' with {rig.n_joints} joints (choose the bag's rig with --rig)")

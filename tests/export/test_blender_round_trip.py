@@ -22,19 +22,23 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(900)]
 MM = 1e-3
 
 
-@pytest.fixture(scope="module")
-def exported(tmp_path_factory, repo_root):
+@pytest.fixture(scope="module", params=[("makehuman", "heat"), ("riggedfigure", "artist")],
+                ids=["makehuman-heat", "riggedfigure-artist"])
+def exported(request, tmp_path_factory, repo_root):
+    character, weights = request.param
     tmp = tmp_path_factory.mktemp("roundtrip")
     bvh, glb = tmp / "demo.bvh", tmp / "demo.glb"
     bag = repo_root / "launch" / "demo_take.mcap"
+    rig_file = repo_root / "rigs" / character / "rig.yaml"
     r = subprocess.run([sys.executable, "-m", "nodes.cli", "export", str(bag), "--bvh", str(bvh), "--gltf", str(glb),
-                        "--no-progress"], capture_output=True, text=True, timeout=600)
+                        "--rig", str(rig_file), "--weights", weights, "--no-progress"],
+                       capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    rig = load_rig(repo_root / "rigs" / "makehuman" / "rig.yaml")
+    rig = load_rig(rig_file)
     stages, _ = chain_settings("launch/demo.yaml", [])
     take = read_take(bag, rig, clean=stages["clean"], retarget=stages["retarget"], filter=stages["filter"])
     _, joints = global_rotations_positions(rig.parents, rig.rest_positions, take.rotations, take.root_translations)
-    return dict(bvh=bvh, glb=glb, rig=rig, take=take, joints=joints)
+    return dict(bvh=bvh, glb=glb, rig=rig, take=take, joints=joints, weights=weights)
 
 
 def joint_errors(doc, rig, joints) -> np.ndarray:
@@ -47,7 +51,7 @@ def test_blender_imports_the_bvh_with_depthpuppets_joint_positions(exported, ble
     take, rig = exported["take"], exported["rig"]
     assert len(doc["keyframes"]) == take.n_frames
     err = joint_errors(doc, rig, exported["joints"])
-    print(f"BVH in Blender: {take.n_frames} frames x {rig.n_joints} joints, joint error median "
+    print(f"BVH ({rig.name}) in Blender: {take.n_frames} frames x {rig.n_joints} joints, joint error median "
           f"{np.median(err) / MM:.4f} mm, max {err.max() / MM:.4f} mm")
     assert err.max() < 1 * MM
 
@@ -66,7 +70,7 @@ def test_blender_imports_the_glb_skeleton_mesh_and_timing(exported, blender_impo
     assert err.max() < 1 * MM
 
     # the mesh: Blender keeps the vertex order of our single primitive
-    sw = rig_weights(rig, "heat")
+    sw = rig_weights(rig, exported["weights"])
     assert doc["rest_vertices"].shape == sw.vertices.shape
     assert np.abs(doc["rest_vertices"] - sw.vertices).max() < 1e-5
     skin = LinearBlendSkinner(sw.vertices.astype(np.float32), sw.indices, sw.weights, rig.n_joints)
@@ -75,6 +79,6 @@ def test_blender_imports_the_glb_skeleton_mesh_and_timing(exported, blender_impo
         ours, _ = skin(M)
         e = np.linalg.norm(doc["mesh"][k] - ours, axis=1)
         moved = np.linalg.norm(ours - sw.vertices, axis=1)
-        print(f"GLB mesh in Blender, frame {k}: vertex error median {np.median(e) / MM:.4f} mm, max "
+        print(f"GLB mesh ({rig.name}, {exported['weights']} weights) in Blender, frame {k}: vertex error median {np.median(e) / MM:.4f} mm, max "
               f"{e.max() / MM:.4f} mm (vertices moved up to {moved.max():.3f} m from rest)")
         assert e.max() < 1 * MM
