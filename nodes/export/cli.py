@@ -25,7 +25,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("bag", help="take: a bag with /pose, or with /skeleton (run through the graph's chain)")
     p.add_argument("--bvh", metavar="OUT.bvh", help="write the skeleton's motion as BVH")
     p.add_argument("--gltf", "--glb", dest="gltf", metavar="OUT.glb",
-                   help="write the character (mesh, skin, skeleton, animation) as binary glTF")
+                   help="write the character (mesh, skin, skeleton, animation) as binary glTF (.gltf: JSON)")
     p.add_argument("--rig", help="character rig (default: the settings' retarget rig, or rigs/<bag's rig>/rig.yaml)")
     p.add_argument("--weights", choices=("heat", "artist"), default="heat", help="GLB skin weights")
     p.add_argument("--units", choices=("m", "cm"), default="m", help="BVH length unit (default m)")

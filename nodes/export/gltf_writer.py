@@ -19,7 +19,8 @@ the project's rig convention (:mod:`nodes.rig.forward_kinematics`):
   one keyframe per pose at its own time (stamp − first stamp, seconds): the original timing,
   gaps included.
 
-Units metres, +y up (glTF's own convention). The file is written to a temporary name and renamed,
+Units metres, +y up (glTF's own convention). A ``.gltf`` path gets the JSON form with the buffer
+embedded (base64), any other the binary GLB. The file is written to a temporary name and renamed,
 so a reader never sees half a GLB and a crash keeps the previous one.
 """
 
@@ -203,7 +204,11 @@ def write_glb(path: str | Path, *, joint_names, parents, rest_positions, times, 
     path = Path(path)
     tmp = path.parent / f".{path.name}.{os.getpid()}.tmp"   # same folder: the rename is atomic
     try:
-        doc.save_binary(tmp)
+        if path.suffix.lower() == ".gltf":     # JSON glTF, the buffer embedded as a data URI
+            doc.convert_buffers(gl.BufferFormat.DATAURI)
+            doc.save_json(str(tmp))
+        else:
+            doc.save_binary(str(tmp))
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -125,6 +125,18 @@ def test_skeleton_only_rig_gives_a_valid_glb(tmp_path, gltf_validator):
     assert validate_gltf(gltf_validator, path)["issues"]["numErrors"] == 0
 
 
+def test_json_gltf_with_embedded_buffer_validates_and_loads(character, tmp_path, gltf_validator):
+    rig, sw = character["rig"], character["sw"]
+    path = write_glb(tmp_path / "c.gltf", joint_names=rig.joint_names, parents=rig.parents,
+                     rest_positions=rig.rest_positions, times=character["times"], rotations=character["rot"],
+                     root_translations=character["tr"], vertices=sw.vertices, faces=sw.faces,
+                     joint_indices=sw.indices, joint_weights=sw.weights)
+    assert path.read_bytes()[:1] == b"{"
+    assert validate_gltf(gltf_validator, path)["issues"]["numErrors"] == 0
+    v = list(trimesh.load(path, process=False).geometry.values())[0].vertices
+    assert np.abs(np.asarray(v) - sw.vertices).max() < 1e-6
+
+
 def test_skin_attributes_sum_to_one_in_float32():
     idx = np.array([[3, 1, 0, 0], [2, 0, 0, 0], [1, 2, 3, 4]])
     w = np.array([[0.5, 0.3, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.1, 0.2, 0.3, 0.4]])
