@@ -9,8 +9,9 @@ args:
   gltf: {default: auto, description: "GLB file to write (auto: export-DATE-TIME.glb; empty: none)"}
   rig: {default: rigs/makehuman/rig.yaml, description: "rig of the poses (an including file passes its own rig arg)"}
   units: {default: m, description: "BVH length unit: m or cm"}
+  weights: {default: heat, description: "GLB skin weights: heat or artist (as the skin node's)"}
 nodes:
   - name: exporter
     node: export
     respawn: false
-    params: {rig: $(arg rig), bvh: $(arg bvh), gltf: $(arg gltf), units: $(arg units)}
+    params: {rig: $(arg rig), bvh: $(arg bvh), gltf: $(arg gltf), units: $(arg units), weights: $(arg weights)}
