@@ -29,6 +29,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rig", help="character rig (default: the settings' retarget rig, or rigs/<bag's rig>/rig.yaml)")
     p.add_argument("--weights", choices=("heat", "artist"), default="heat", help="GLB skin weights")
     p.add_argument("--units", choices=("m", "cm"), default="m", help="BVH length unit (default m)")
+    p.add_argument("--from", dest="source", choices=("auto", "pose", "skeleton"), default="auto",
+                   help="auto: the bag's /pose if it has one, else /skeleton through the chain; skeleton: "
+                        "re-run the chain even when /pose was recorded")
     p.add_argument("--settings", default="launch/demo.yaml",
                    help="launch file whose clean/retarget/filter nodes give the /skeleton chain's settings")
     p.add_argument("--set", action="append", default=[], metavar="STAGE.KEY=VALUE", dest="overrides",
@@ -139,7 +142,7 @@ def _export(args) -> int:
 
     try:
         take = read_take(bag, rig, clean=stages["clean"], retarget=stages["retarget"], filter=stages["filter"],
-                         progress=progress)
+                         source=args.source, progress=progress)
     finally:
         for b in bars.values():
             b.close()

@@ -60,16 +60,23 @@ def check_pose(rig, m: msg.Pose, where: str) -> None:
                         f"{rig.path} is '{rig.name}' with {rig.n_joints} joints (choose the bag's rig with --rig)")
 
 
-def read_take(path: str | Path, rig, *, clean=None, retarget=None, filter=None,
+SOURCES = ("auto", "pose", "skeleton")
+
+
+def read_take(path: str | Path, rig, *, clean=None, retarget=None, filter=None, source: str = "auto",
               progress: Callable[[str, int, int | None], None] | None = None) -> Take:
     """Read the poses of ``path`` for ``rig`` (see the module doc). ``clean``/``retarget``/
-    ``filter`` are the node parameters for the /skeleton chain; ``progress(stage, done, total)``
-    is called now and then (stage "read": messages so far; "chain": skeletons processed)."""
+    ``filter`` are the node parameters for the /skeleton chain; ``source`` "pose" or "skeleton"
+    insists on one topic ("auto": /pose when there is one); ``progress(stage, done, total)`` is
+    called now and then (stage "read": messages so far; "chain": skeletons processed)."""
+    if source not in SOURCES:
+        raise ValueError(f"source: expected one of {SOURCES}, got {source!r}")
     reader = BagReader(path)
     poses: list[msg.Pose] = []
     skeletons: list[msg.Skeleton] = []
     n = 0
-    for bm in reader.messages(["/pose", "/skeleton"]):
+    topics = {"auto": ["/pose", "/skeleton"], "pose": ["/pose"], "skeleton": ["/skeleton"]}[source]
+    for bm in reader.messages(topics):
         if bm.topic == "/pose" and bm.type_name == "Pose":
             m = bm.decode()
             if not poses:
@@ -103,9 +110,10 @@ def read_take(path: str | Path, rig, *, clean=None, retarget=None, filter=None,
             raise UserError(f"{path}: /skeleton: none of {len(skeletons)} skeletons is a usable "
                             f"NiTE-15 skeleton (nothing to export)")
     else:
-        topics = sorted({c.topic for c in reader.channels.values()})
-        raise UserError(f"{path}: expected a /pose or /skeleton topic to export, the bag has "
-                        f"{', '.join(topics) if topics else 'no topics'}")
+        found = sorted({c.topic for c in reader.channels.values()})
+        wanted = " or ".join(topics)
+        raise UserError(f"{path}: expected a {wanted} topic to export, the bag has "
+                        f"{', '.join(found) if found else 'no topics'}")
     return _take(frames, source)
 
 

@@ -118,6 +118,11 @@ def test_bag_without_pose_or_skeleton(tmp_path):
     assert not (tmp_path / "x.bvh").exists()
 
 
+def test_from_skeleton_on_a_pose_bag_names_what_is_missing(pose_bag, tmp_path):
+    r = depthpuppet("export", str(pose_bag[0]), "--bvh", str(tmp_path / "x.bvh"), "--from", "skeleton")
+    one_line_error(r, "expected a /skeleton topic", "/pose")
+
+
 def test_unwritable_output_paths(pose_bag, tmp_path):
     path = pose_bag[0]
     (tmp_path / "a_file").write_text("")
