@@ -17,7 +17,7 @@ the project's rig convention (:mod:`nodes.rig.forward_kinematics`):
   of each quaternion kept on the previous frame's hemisphere, so interpolation takes the short
   way) and a ``translation`` channel on the root (rest head + ``root_translation``), ``LINEAR``,
   one keyframe per pose at its own time (stamp − first stamp, seconds): the original timing,
-  gaps included.
+  gaps included. ``asset.extras.depthpuppet.start_stamp`` is the first pose's stamp (epoch s).
 
 Units metres, +y up (glTF's own convention). A ``.gltf`` path gets the JSON form with the buffer
 embedded (base64), any other the binary GLB. The file is written to a temporary name and renamed,
@@ -141,7 +141,10 @@ def write_glb(path: str | Path, *, joint_names, parents, rest_positions, times, 
         raise ValueError("keyframe times must increase strictly (in float32)")
     root = int(np.flatnonzero(parents < 0)[0])
 
-    doc = gl.GLTF2(asset=gl.Asset(version="2.0", generator="depthpuppet export (pygltflib)"))
+    # the clip's keyframes are relative: keep the first stamp, to line the take up with other recordings
+    doc = gl.GLTF2(asset=gl.Asset(version="2.0", generator="depthpuppet export (pygltflib)",
+                                  extras={"depthpuppet": {"rig": name, "start_stamp": float(times[0]),
+                                                          "frames": int(T)}}))
     doc.scene = 0
     blob = _Blob(doc)
     for j in range(J):

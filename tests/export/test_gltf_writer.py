@@ -82,6 +82,7 @@ def test_skin_animation_and_timing_are_what_was_given(character):
     assert np.allclose(ibm, rig.inverse_bind, atol=1e-6)
     anim = doc.animations[0]
     assert len(anim.channels) == rig.n_joints + 1
+    assert doc.asset.extras["depthpuppet"]["start_stamp"] == character["times"][0]
     t = accessor(doc, anim.samplers[0].input)
     assert np.abs(t - (character["times"] - character["times"][0])).max() < 1e-5
     for ch in anim.channels:
