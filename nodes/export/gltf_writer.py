@@ -39,12 +39,16 @@ _ARRAY, _ELEMENTS = gl.ARRAY_BUFFER, gl.ELEMENT_ARRAY_BUFFER
 
 
 def continuous_quaternions(q: np.ndarray) -> np.ndarray:
-    """(T, J, 4) quaternions with each frame's sign flipped onto the previous frame's hemisphere."""
+    """(T, J, 4) quaternions with each frame's sign flipped onto the previous frame's hemisphere.
+
+    Flipping frame t by c_t = c_{t-1} · sign(q_t · q_{t-1}) makes every consecutive dot product
+    non-negative: one cumulative product, no loop over frames."""
     q = np.array(q, dtype=np.float64)
-    for t in range(1, len(q)):
-        flip = np.einsum("jk,jk->j", q[t], q[t - 1]) < 0
-        q[t, flip] *= -1.0
-    return q
+    if len(q) < 2:
+        return q
+    step = np.where(np.einsum("tjk,tjk->tj", q[1:], q[:-1]) < 0, -1.0, 1.0)
+    c = np.concatenate([np.ones((1, q.shape[1])), np.cumprod(step, axis=0)])
+    return q * c[..., None]
 
 
 def skin_attributes(indices: np.ndarray, weights: np.ndarray, n_joints: int) -> tuple[np.ndarray, np.ndarray]:

@@ -63,6 +63,31 @@ def check_writable(path: str | Path, what: str) -> Path:
     return p
 
 
+class _Rows:
+    """An append-only array (amortised doubling): the take so far without a stack per GLB write."""
+
+    def __init__(self, shape: tuple[int, ...], dtype) -> None:
+        self._data = np.empty((256, *shape), dtype=dtype)
+        self.n = 0
+
+    def append(self, row) -> None:
+        if self.n == len(self._data):
+            grown = np.empty((2 * len(self._data), *self._data.shape[1:]), dtype=self._data.dtype)
+            grown[:self.n] = self._data
+            self._data = grown
+        self._data[self.n] = row
+        self.n += 1
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, index):
+        return self.view()[index]
+
+    def view(self) -> np.ndarray:
+        return self._data[:self.n]
+
+
 @dataclass
 class _Mesh:
     vertices: np.ndarray
@@ -87,9 +112,9 @@ class TakeWriter:
         self.period = float(period)
         self._learn_period = not period > 0
         self._steps: deque[float] = deque(maxlen=301)
-        self.stamps: list[float] = []
-        self.rotations: list[np.ndarray] = []
-        self.translations: list[np.ndarray] = []
+        self.stamps = _Rows((), np.float64)
+        self.rotations = _Rows((rig.n_joints, 4), np.float32)
+        self.translations = _Rows((3,), np.float32)
         self.skipped = 0
         self.held = 0
         self.mesh: _Mesh | None = None
@@ -115,11 +140,13 @@ class TakeWriter:
         stamp = float(stamp)
         q = np.asarray(rotations, dtype=np.float32)
         t = np.asarray(root_translation, dtype=np.float32)
-        if (not np.isfinite(stamp) or (self.stamps and stamp <= self.stamps[-1])
+        if q.shape != (self.rig.n_joints, 4) or t.shape != (3,):
+            raise ValueError(f"expected ({self.rig.n_joints}, 4) rotations and (3,) translation, got {q.shape}, {t.shape}")
+        if (not np.isfinite(stamp) or (len(self.stamps) and stamp <= self.stamps[-1])
                 or not np.isfinite(q).all() or not np.isfinite(t).all()):
             self.skipped += 1
             return False
-        if self.stamps:
+        if len(self.stamps):
             dt = stamp - self.stamps[-1]
             if self._learn_period:
                 if not self.period or dt < GAP_PERIODS * self.period:
@@ -154,8 +181,8 @@ class TakeWriter:
 
     def _write_glb(self, m, rig) -> None:
         write_glb(self.gltf_path, joint_names=rig.joint_names, parents=rig.parents,
-                  rest_positions=rig.rest_positions, times=np.asarray(self.stamps),
-                  rotations=np.stack(self.rotations), root_translations=np.stack(self.translations),
+                  rest_positions=rig.rest_positions, times=self.stamps.view(),
+                  rotations=self.rotations.view(), root_translations=self.translations.view(),
                   vertices=None if m is None else m.vertices, faces=None if m is None else m.faces,
                   joint_indices=None if m is None else m.indices, joint_weights=None if m is None else m.weights,
                   normals=None if m is None else m.normals, name=rig.name)

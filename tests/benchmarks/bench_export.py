@@ -91,9 +91,7 @@ def main() -> None:
         g = TakeWriter(rig, gltf=tmp / f"c{minutes}.glb")
         for t in range(frames):
             k = t % T
-            g.stamps.append(1000.0 + t / 30)
-            g.rotations.append(take.rotations[k])
-            g.translations.append(take.root_translations[k])
+            g.add(1000.0 + t / 30, take.rotations[k], take.root_translations[k])
         times = []
         for _ in range(3):
             g._gltf_frames = 0
