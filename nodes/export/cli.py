@@ -21,7 +21,9 @@ STAGES = ("clean", "retarget", "filter")
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "export", help="export a take (bag) as BVH and/or an animated glTF character (GLB)",
-        description=__doc__.split("\n\n")[0])
+        description="Export a take (bag) as BVH and/or an animated, skinned glTF character. A bag with "
+                    "/pose is exported as recorded; a bag with only /skeleton first goes through the graph's "
+                    "clean -> retarget -> filter chain with the settings of the nodes in --settings.")
     p.add_argument("bag", help="take: a bag with /pose, or with /skeleton (run through the graph's chain)")
     p.add_argument("--bvh", metavar="OUT.bvh", help="write the skeleton's motion as BVH")
     p.add_argument("--gltf", "--glb", dest="gltf", metavar="OUT.glb",
