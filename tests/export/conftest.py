@@ -20,6 +20,18 @@ VALIDATOR_VERSION = "2.0.0-dev.3.10"
 CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "depthpuppet"
 
 
+REPO = HERE.parents[1]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def in_repo_root():
+    """The export tests name repository files as a user does from the root (rigs/…, launch/…)."""
+    old = Path.cwd()
+    os.chdir(REPO)
+    yield
+    os.chdir(old)
+
+
 def _apt_install(package: str) -> None:
     if os.geteuid() != 0 or not shutil.which("apt-get"):
         return
