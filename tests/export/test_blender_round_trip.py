@@ -82,3 +82,24 @@ def test_blender_imports_the_glb_skeleton_mesh_and_timing(exported, blender_impo
         print(f"GLB mesh ({rig.name}, {exported['weights']} weights) in Blender, frame {k}: vertex error median {np.median(e) / MM:.4f} mm, max "
               f"{e.max() / MM:.4f} mm (vertices moved up to {moved.max():.3f} m from rest)")
         assert e.max() < 1 * MM
+
+
+def test_blender_follows_a_cartwheel_through_every_euler_wrap(shared_data, tmp_path, blender_import):
+    """CMU 05_06 on the CC rig (head below the hips, ≈4 full turns): the unwrapped Euler curves
+    go far past ±180°; Blender's importer still lands every joint within 1 mm."""
+    bag, bvh = tmp_path / "cartwheel.mcap", tmp_path / "cartwheel.bvh"
+    for cmd in (["bag", "import", "bvh", str(shared_data / "mocap" / "cmu_ccrig" / "005_06.bvh"), "-o", str(bag)],
+                ["export", str(bag), "--bvh", str(bvh), "--units", "cm", "--no-progress"]):
+        r = subprocess.run([sys.executable, "-m", "nodes.cli", *cmd], capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr
+    rig = load_rig("rigs/makehuman/rig.yaml")
+    stages, _ = chain_settings("launch/demo.yaml", [])
+    take = read_take(bag, rig, clean=stages["clean"], retarget=stages["retarget"], filter=stages["filter"])
+    _, joints = global_rotations_positions(rig.parents, rig.rest_positions, take.rotations, take.root_translations)
+    doc = blender_import("bvh", bvh)
+    assert len(doc["keyframes"]) == take.n_frames
+    err = joint_errors(doc, rig, joints * 100.0) / 100.0          # cm file, imported at scale 1
+    angles = np.array([ln.split()[3:] for ln in bvh.read_text().split("Frame Time:")[1].splitlines()[1:]], float)
+    print(f"cartwheel BVH in Blender: {take.n_frames} frames, Euler range {angles.min():.0f}..{angles.max():.0f}°, "
+          f"joint error median {np.median(err) / MM:.4f} mm, max {err.max() / MM:.4f} mm")
+    assert err.max() < 1 * MM

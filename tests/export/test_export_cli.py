@@ -47,8 +47,11 @@ def pose_bag(tmp_path_factory, rig):
     return path, q.astype(np.float32), tr.astype(np.float32), stamps
 
 
-def test_mocap_clip_round_trips_through_the_projects_bvh_reader(shared_data, tmp_path, rig):
-    clip = shared_data / "mocap" / "cmu" / "08_09.bvh"
+@pytest.mark.parametrize("clip_name", ["cmu/08_09.bvh", "cmu/131_03.bvh", "cmu_ccrig/005_06.bvh"])
+def test_mocap_clip_round_trips_through_the_projects_bvh_reader(shared_data, tmp_path, rig, clip_name):
+    # a walk (standard CMU names), start-hop-stop (ASF names), a cartwheel (CC rig, cm, 60 fps: the
+    # head below the hips, ≈4 full turns — Euler angles through every wrap and near gimbal lock)
+    clip = shared_data / "mocap" / clip_name
     take_bag, out = tmp_path / "walk.mcap", tmp_path / "walk.bvh"
     r = depthpuppet("bag", "import", "bvh", str(clip), "-o", str(take_bag))
     assert r.returncode == 0, r.stderr
@@ -73,8 +76,8 @@ def test_mocap_clip_round_trips_through_the_projects_bvh_reader(shared_data, tmp
     _, pos = bvh_forward_kinematics(back)
     _, ours = global_rotations_positions(rig.parents, rig.rest_positions, take.rotations, take.root_translations)
     assert np.abs(pos[:, idx] - ours).max() < 1e-5
-    # it is a walk: the root travels
-    assert np.linalg.norm(pos[-1, idx[rig.root]] - pos[0, idx[rig.root]]) > 0.5
+    # the performer moves: the root travels
+    assert np.linalg.norm(pos[:, idx[rig.root]] - pos[0, idx[rig.root]], axis=1).max() > 0.3
 
 
 def test_pose_bag_is_exported_as_recorded_with_gaps_held(pose_bag, tmp_path, rig):
