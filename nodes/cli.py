@@ -13,7 +13,7 @@ from nodes.errors import UserError
 
 #: packages that add verbs: each has ``register(subparsers)``
 # Modules that add verbs (each has ``register(subparsers)``); a missing one is skipped.
-VERB_MODULES = ("nodes.bag.cli", "nodes.skin.cli", "nodes.sensor.cli", "nodes.rig.cli", "nodes.export.cli",
+VERB_MODULES = ("nodes.bag.cli", "nodes.sensor.cli", "nodes.rig.cli", "nodes.export.cli",
                 "nodes.tracker.cli")
 
 
