@@ -24,14 +24,17 @@ def register_bag(sub: argparse._SubParsersAction) -> None:
 
 def _export(args) -> int:
     from nodes.bag.info import bag_info
-    from nodes.foxglove.export import export_foxglove
+    from pathlib import Path
+
+    from nodes.foxglove.export import check_paths, export_foxglove
     from nodes.paths import resolve
     bag = resolve(args.bag, "bag")
+    check_paths(bag, Path(args.output), overwrite=args.force, allow_truncated=args.allow_truncated)
     total = bag_info(bag, allow_truncated=args.allow_truncated).count
     bar = None
     if not args.no_progress:
         from tqdm import tqdm
-        bar = tqdm(total=total, unit="msg", desc="export", leave=False)
+        bar = tqdm(total=total, unit="msg", desc="export", leave=False, disable=None)  # none off a terminal
     try:
         summary = export_foxglove(bag, args.output, overwrite=args.force, skeleton_topics=args.skeletons,
                                   allow_truncated=args.allow_truncated, compression=args.compression,

@@ -23,11 +23,8 @@ from .bridge import SceneBridge
 PROFILE = ""   # Foxglove's schemas are not a ROS profile: the MCAP spec's empty profile
 
 
-def export_foxglove(bag: str | Path, output: str | Path, *, overwrite: bool = False,
-                    skeleton_topics=("/skeleton", "/skeleton/filtered"), allow_truncated: bool = False,
-                    compression: str = "zstd", progress=None) -> dict:
-    """Write ``output`` from ``bag``; return counts per Foxglove channel and what was dropped."""
-    bag, output = Path(bag), Path(output)
+def check_paths(bag: Path, output: Path, *, overwrite: bool = False, allow_truncated: bool = False) -> BagReader:
+    """A reader of ``bag`` once both paths are usable; else a UserError naming the file."""
     reader = BagReader(bag, allow_truncated=allow_truncated)   # UserError for a missing or damaged bag
     if output.resolve() == bag.resolve():
         raise UserError(f"{output}: the output would overwrite the bag being exported")
@@ -35,6 +32,15 @@ def export_foxglove(bag: str | Path, output: str | Path, *, overwrite: bool = Fa
         raise UserError(f"{output}: exists (use --force to overwrite)")
     if not output.parent.is_dir():
         raise UserError(f"{output}: folder {output.parent} does not exist")
+    return reader
+
+
+def export_foxglove(bag: str | Path, output: str | Path, *, overwrite: bool = False,
+                    skeleton_topics=("/skeleton", "/skeleton/filtered"), allow_truncated: bool = False,
+                    compression: str = "zstd", progress=None) -> dict:
+    """Write ``output`` from ``bag``; return counts per Foxglove channel and what was dropped."""
+    bag, output = Path(bag), Path(output)
+    reader = check_paths(bag, output, overwrite=overwrite, allow_truncated=allow_truncated)
     context = foxglove.Context()
     options = MCAPWriteOptions(compression={"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4,
                                             "none": None}[compression], profile=PROFILE)
