@@ -68,3 +68,4 @@ process.on("SIGUSR1", () => {
   if (stalled) { stalled = false; ws._socket.resume(); print({ event: "resumed", at: Date.now() / 1000 }); }
 });
 process.on("SIGTERM", () => process.exit(0));
+setInterval(() => {}, 1000);   // a paused socket does not keep node's event loop alive
