@@ -14,6 +14,7 @@ import logging
 import time
 
 import foxglove
+import numpy as np
 
 import messages as msg
 from nodes.viewer.scene import SIDE_OFFSET
@@ -30,7 +31,11 @@ class SceneBridge:
         self.context = context
         self.skeleton_topics = tuple(skeleton_topics)
         self.side_offset = side_offset
-        self.camera_position = tuple(camera_position) if camera_position else None
+        self.fixed_camera = tuple(camera_position) if camera_position else None
+        self.camera_position = self.fixed_camera
+        self.first_skeleton: msg.Skeleton | None = None
+        self.floor_y: float | None = None
+        self.anchor = (0.0, 0.0)
         self.min_interval = 1.0 / max_rate if max_rate > 0 else 0.0
         self.channels: dict[str, foxglove.Channel] = {}
         self.rig: msg.Rig | None = None
@@ -100,19 +105,33 @@ class SceneBridge:
     def on_skeleton(self, topic: str, m: msg.Skeleton, log_time: int | None = None) -> None:
         if topic not in self.skeleton_topics:
             return
-        if self.camera_position is None:
-            try:
-                self.camera_position = cv.camera_beside(m, self.side_offset)
-            except ValueError:
-                pass
-            else:
-                self.publish_frames(m.stamp, log_time)
+        if self.first_skeleton is None and np.isfinite(m.positions).any():
+            self.first_skeleton = m
+            self._place_camera()
+            self.publish_frames(m.stamp, log_time)
         ch = self._wanted(topic, "SceneUpdate")
         if ch is not None:
             self._log(ch, cv.skeleton_scene(m, topic), log_time)
 
     def on_rig(self, m: msg.Rig) -> None:
         self.rig = m
+        root = int(np.flatnonzero(np.asarray(m.parents) < 0)[0]) if len(m.parents) else None
+        if root is not None:
+            self.anchor = (float(m.rest_positions[root][0]), float(m.rest_positions[root][2]))
+        self._place_camera()
+
+    def _place_camera(self) -> None:
+        """Auto placement of the camera frame (see conversion.camera_beside), redone when the rig or
+        the mesh (the floor) become known after the first skeleton."""
+        if self.fixed_camera is None and self.first_skeleton is not None:
+            self.camera_position = cv.camera_beside(self.first_skeleton, self.side_offset, self._floor(), self.anchor)
+
+    def _floor(self) -> float:
+        if self.floor_y is not None:
+            return self.floor_y
+        if self.rig is not None and len(self.rig.rest_positions):
+            return float(np.min(np.asarray(self.rig.rest_positions)[:, 1]))   # the ankles: nearly the floor
+        return 0.0
 
     def on_pose(self, m: msg.Pose, log_time: int | None = None) -> None:
         self.pose = m
@@ -137,7 +156,7 @@ class SceneBridge:
         if rig is not None and pose is not None and len(rig.parents) != len(pose.rotations):
             pose = None
         stamp = time.time() if stamp is None else stamp
-        self._log(ch, cv.frame_transforms(stamp, self.camera_position, rig, pose), log_time)
+        self._log(ch, cv.frame_transforms(stamp, self.camera_position, rig, pose, self._floor()), log_time)
 
     def on_topology(self, m: msg.MeshTopology) -> None:
         try:
@@ -145,6 +164,10 @@ class SceneBridge:
         except ValueError as e:
             self.mesh = None
             self._drop("/mesh", f"bad /mesh/topology: {e}")
+            return
+        if len(m.rest_vertices):
+            self.floor_y = float(np.min(np.asarray(m.rest_vertices)[:, 1]))
+            self._place_camera()
 
     def on_mesh(self, m: msg.MeshVertices, log_time: int | None = None) -> None:
         if self.mesh is None:

@@ -26,7 +26,8 @@ Frames: ``world`` is z-up (Foxglove's and ROS's convention); ``character`` is th
 +z towards the sensor), turned a quarter turn about x into ``world``; ``camera`` is the sensor frame
 (y up, z away from the camera), a half turn about y from ``character`` (the performer faces the
 sensor, the character faces the viewer) and placed so the tracked skeleton stands beside the
-character (:func:`camera_beside`).
+character (:func:`camera_beside`). The character's floor (its lowest rest vertex) is world z = 0,
+where Foxglove draws its grid.
 
 The character mesh is the heavy message (13k vertices). A SceneUpdate entity always replaces the
 previous one with the same id whole — the schema has no way to update only the vertices of a
@@ -196,15 +197,18 @@ def rig_scene(rig: msg.Rig, pose: msg.Pose, side_offset: float = SIDE_OFFSET) ->
 
 
 # ------------------------------------------------------------------ frames
-#: world (z up) <- character (y up): a quarter turn about x
-CHARACTER_IN_WORLD = (0.0, 0.0, 0.0), (math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5))   # translation, (x, y, z, w)
+#: world (z up) <- character (y up): a quarter turn about x, (x, y, z, w)
+CHARACTER_ROTATION_IN_WORLD = (math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5))
 #: character <- camera: a half turn about y (camera x, z = character -x, -z)
 CAMERA_ROTATION_IN_CHARACTER = (0.0, 1.0, 0.0, 0.0)
 
 
-def camera_beside(skeleton: msg.Skeleton, side_offset: float = SIDE_OFFSET, floor_y: float = 0.0) -> tuple[float, float, float]:
+def camera_beside(skeleton: msg.Skeleton, side_offset: float = SIDE_OFFSET, floor_y: float = 0.0,
+                  anchor=(0.0, 0.0)) -> tuple[float, float, float]:
     """Where to put the camera frame in the character frame so that this (first) skeleton stands
-    ``side_offset`` m to the character's left with its lowest foot on the floor (``floor_y``)."""
+    ``side_offset`` m to the left of ``anchor`` (the character's rest root, x and z) with its lowest
+    foot on the floor (``floor_y``): the sensor skeleton then walks beside the character, as the
+    Open3D viewer draws it."""
     p = np.asarray(skeleton.positions, dtype=np.float64) * np.array([-1.0, 1.0, -1.0])   # half turn about y
     good = np.isfinite(p).all(axis=1)
     if len(p) == 15 and good[[9, 10, 13, 14]].all():
@@ -213,7 +217,7 @@ def camera_beside(skeleton: msg.Skeleton, side_offset: float = SIDE_OFFSET, floo
         pelvis, lowest = p[good].mean(axis=0), p[good, 1].min()
     else:
         raise ValueError("skeleton has no finite joint")
-    return float(side_offset - pelvis[0]), float(floor_y - lowest), float(-pelvis[2])
+    return (float(anchor[0] + side_offset - pelvis[0]), float(floor_y - lowest), float(anchor[1] - pelvis[2]))
 
 
 def _transform(parent: str, child: str, translation, rotation_xyzw, stamp: float) -> fm.FrameTransform:
@@ -224,14 +228,15 @@ def _transform(parent: str, child: str, translation, rotation_xyzw, stamp: float
 
 
 def frame_transforms(stamp: float, camera_position=None, rig: msg.Rig | None = None,
-                     pose: msg.Pose | None = None) -> bytes:
-    """FrameTransforms: world -> character, character -> camera (when placed), and with a rig and a
-    pose every joint as a child of its parent (``rig/<joint>``; the root's parent is ``character``).
+                     pose: msg.Pose | None = None, floor_y: float = 0.0) -> bytes:
+    """FrameTransforms: world -> character (the character's floor ``floor_y`` at world z = 0),
+    character -> camera (when placed), and with a rig and a pose every joint as a child of its parent
+    (``rig/<joint>``; the root's parent is ``character``).
 
     A joint's transform relative to its parent is exactly the Pose's local rotation and the rest bone
     offset (the rest pose has identity global rotations, see :mod:`nodes.rig.forward_kinematics`); the
     root is moved by ``root_translation``."""
-    transforms = [_transform(WORLD_FRAME, CHARACTER_FRAME, *CHARACTER_IN_WORLD, stamp)]
+    transforms = [_transform(WORLD_FRAME, CHARACTER_FRAME, (0.0, 0.0, -floor_y), CHARACTER_ROTATION_IN_WORLD, stamp)]
     if camera_position is not None:
         transforms.append(_transform(CHARACTER_FRAME, CAMERA_FRAME, camera_position, CAMERA_ROTATION_IN_CHARACTER, stamp))
     if rig is not None and pose is not None:

@@ -96,31 +96,32 @@ def compose(transforms, frame: str):
 
 def test_frame_transforms_chain_joint_frames_to_world():
     rig, pose = three_joint_rig(), quarter_turn_pose()
-    tfs = parse(FrameTransforms, cv.frame_transforms(STAMP, (1.0, 2.0, 3.0), rig, pose)).transforms
+    tfs = parse(FrameTransforms, cv.frame_transforms(STAMP, (1.0, 2.0, 3.0), rig, pose, floor_y=-0.5)).transforms
     names = {t.child_frame_id for t in tfs}
     assert names == {"character", "camera", "rig/root", "rig/spine", "rig/arm"}
     # character (y up) in world (z up): the character's up is the world's +z
-    R, _ = compose(tfs, "character")
+    R, t = compose(tfs, "character")
     np.testing.assert_allclose(R @ [0, 1, 0], [0, 0, 1], atol=1e-9)
+    np.testing.assert_allclose(R @ [0, -0.5, 0] + t, [0, 0, 0], atol=1e-9)   # its floor is world z = 0
     # the arm frame's origin is the arm joint's posed position (0.1, 1.9, 0) in the character frame
     R_arm, t_arm = compose(tfs, "rig/arm")
-    np.testing.assert_allclose(t_arm, R @ [0.1, 1.9, 0.0], atol=1e-6)
+    np.testing.assert_allclose(t_arm, R @ [0.1, 1.9, 0.0] + t, atol=1e-6)
     # and it is turned by the spine's quarter turn: its x axis is the character's +y
     np.testing.assert_allclose(R_arm @ [1, 0, 0], R @ [0, 1, 0], atol=1e-6)
     # the camera looks the other way from the character (a half turn about the vertical)
     R_cam, t_cam = compose(tfs, "camera")
     np.testing.assert_allclose(R_cam @ [0, 0, 1], R @ [0, 0, -1], atol=1e-9)
-    np.testing.assert_allclose(t_cam, R @ [1.0, 2.0, 3.0], atol=1e-9)
+    np.testing.assert_allclose(t_cam, R @ [1.0, 2.0, 3.0] + t, atol=1e-9)
 
 
 def test_camera_beside_puts_the_first_skeleton_on_the_floor_beside_the_character():
     sk = standing_skeleton()
-    cam = np.array(cv.camera_beside(sk, side_offset=0.9))
+    cam = np.array(cv.camera_beside(sk, side_offset=0.9, floor_y=-0.8, anchor=(0.2, 0.1)))
     # camera -> character: half turn about y, then the camera's position
     p = sk.positions * np.array([-1.0, 1.0, -1.0]) + cam
     pelvis = 0.5 * (p[9] + p[10])
-    assert pelvis[0] == pytest.approx(0.9) and pelvis[2] == pytest.approx(0.0, abs=1e-6)
-    assert min(p[13, 1], p[14, 1]) == pytest.approx(0.0, abs=1e-6)
+    assert pelvis[0] == pytest.approx(1.1) and pelvis[2] == pytest.approx(0.1, abs=1e-6)
+    assert min(p[13, 1], p[14, 1]) == pytest.approx(-0.8, abs=1e-6)
     nan = standing_skeleton()
     nan.positions = np.full((15, 3), np.nan, np.float32)
     with pytest.raises(ValueError):
