@@ -17,7 +17,11 @@ scenario keeps the replay (stamps shifted to "now" by ``restamp``). Scenarios:
   133 ms of designed delay on top;
 * ``lag 0, replay source`` — the demo as launched (replay node as the source);
 * ``lag 0, 1 frame drawn`` — the viewer stops rendering after one frame: what the render
-  process's CPU use costs the pipeline.
+  process's CPU use costs the pipeline;
+* ``lag 0 + foxglove client`` — the ``foxglove`` node attached (launch/foxglove.yaml) with Foxglove's
+  reference WebSocket client (tests/foxglove/ws_client.js, npm @foxglove/ws-protocol installed by
+  the tests' set-up) subscribed to the character, skeletons, rig, frames and diagnostics;
+* ``lag 0 + foxglove stalled`` — the same client stops reading after 30 messages: nothing may stall.
 
 The first 2 s of each run are discarded (start-up). Prints a table; the spread is the range of the
 per-run values over the repeats.
@@ -66,21 +70,34 @@ class LiveTakeSource(Node):
                                       confidence=m.confidence, stamp=time.time()))
 
 
-def launch_file(workdir: Path, source: str) -> Path:
-    """The demo graph (launch/demo.yaml), with its replay swapped for the live-like source."""
+def launch_file(workdir: Path, source: str, foxglove_port: int = 0) -> Path:
+    """The demo graph (launch/demo.yaml), with its replay swapped for the live-like source (and the
+    foxglove node of launch/foxglove.yaml when ``foxglove_port``)."""
     import yaml
 
     desc = yaml.safe_load((REPO / "launch" / "demo.yaml").read_text())
     if source == "live":
         desc["nodes"][0] = {"name": "source", "node": "tests.benchmarks.bench_latency:LiveTakeSource",
                             "params": {"bag": "launch/demo_take.mcap"}}
+    if foxglove_port:
+        desc["nodes"].append({"name": "foxglove", "node": "foxglove", "params": {"port": foxglove_port}})
     path = workdir / "graph.yaml"
     path.write_text(yaml.safe_dump(desc))
     return path
 
 
+FOXGLOVE_TOPICS = "/mesh,/skeleton,/skeleton/filtered,/rig,/tf,/diagnostics"
+
+
+def _free_port() -> int:
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str = "live",
-             extra: tuple[str, ...] = ()) -> dict:
+             extra: tuple[str, ...] = (), foxglove: str = "") -> dict:
     env = dict(os.environ, DEPTHPUPPET_GRAPH_DIR=str(workdir / "graph"))
     (workdir / "graph").mkdir(parents=True, exist_ok=True)
     out = workdir / "frames"
@@ -91,7 +108,8 @@ def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str
                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
                     subprocess.Popen(cli + ["topic", "hz", "/mesh"], env=env, cwd=REPO, text=True,
                                      stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)]
-    launch = subprocess.Popen(cli + ["launch", str(launch_file(workdir, source)), f"out:={out}", "loop:=true",
+    port = _free_port() if foxglove else 0
+    launch = subprocess.Popen(cli + ["launch", str(launch_file(workdir, source, port)), f"out:={out}", "loop:=true",
                                      f"lag:={lag}", "headless:=true", *extra], env=env, cwd=REPO, stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True)
     receipts = out / "receipts.csv"
@@ -103,7 +121,19 @@ def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str
     # the run's clock starts when the first /mesh reaches the viewer
     while time.monotonic() - started < 60 and not (receipts.exists() and receipts.stat().st_size > 40):
         time.sleep(0.2)
+    client = None
+    if foxglove:   # Foxglove's reference client, from the cache folder the foxglove tests install it in
+        from tests.foxglove.conftest import CACHE, CLIENT_JS
+        client_log = open(workdir / "client.jsonl", "w")
+        client = subprocess.Popen(["node", str(CLIENT_JS), f"ws://127.0.0.1:{port}", str(workdir / "client"),
+                                   FOXGLOVE_TOPICS, "--keep", "0"] + (["--stall-after", "30"] if foxglove == "stalled" else []),
+                                  env=dict(env, NODE_PATH=str(CACHE / "node_modules")), stdout=client_log,
+                                  stderr=subprocess.STDOUT)
     time.sleep(duration)
+    if client is not None:
+        client.terminate()
+        client.wait(10)
+        client_log.close()
     launch.send_signal(signal.SIGINT)
     log, _ = launch.communicate(timeout=30)
     hz_text = ""
@@ -129,6 +159,13 @@ def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str
     result = {"n": len(latency), "median": float(np.median(latency)), "p99": float(np.percentile(latency, 99)),
               "max": float(latency.max()), "rate": (len(receipt) - 1) / (receipt[-1] - receipt[0]),
               "log": log, "stages": stages}
+    if foxglove:
+        import json
+        events = [json.loads(line) for line in (workdir / "client.jsonl").read_text().splitlines() if line.startswith("{")]
+        mesh_at = [e["receivedAt"] for e in events if e.get("event") == "message" and e["topic"] == "/mesh"]
+        result["client_mesh"] = len(mesh_at)
+        result["client_mesh_hz"] = (len(mesh_at) - 1) / (mesh_at[-1] - mesh_at[0]) if len(mesh_at) > 30 else 0.0
+        result["client_stalled"] = any(e.get("event") == "stalled" for e in events)
     frames = sorted(out.glob("frame_*.png"))
     result["rendered_fps"] = len(frames) / max(receipt[-1] - receipt[0] + WARMUP_S, 1e-9)
     if attach:
@@ -145,7 +182,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=20.0, help="seconds measured per run")
     ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--only", default="", help="run only the scenarios whose name contains this")
+    ap.add_argument("--only", default="", help="run only the scenarios whose name contains this (or one of "
+                                                "these, comma-separated)")
     args = ap.parse_args()
     import open3d
 
@@ -153,26 +191,32 @@ def main() -> int:
           f"load average {os.getloadavg()[0]:.1f}; Python {platform.python_version()}, open3d {open3d.__version__}")
     print(f"demo graph, 30 Hz, MakeHuman body (13,380 vertices), viewer 640x480 headless; "
           f"{args.repeats} run(s) x {args.duration:.0f} s per scenario\n")
-    scenarios = [("lag 0", 0, False, "live", ()), ("lag 0 + record + hz", 0, True, "live", ()),
-                 ("lag 4 (default)", 4, False, "live", ()), ("lag 0, replay source", 0, False, "replay", ()),
-                 ("lag 0, 1 frame drawn", 0, False, "live", ("max_frames:=1",))]
+    scenarios = [("lag 0", 0, False, "live", (), ""), ("lag 0 + record + hz", 0, True, "live", (), ""),
+                 ("lag 4 (default)", 4, False, "live", (), ""), ("lag 0, replay source", 0, False, "replay", (), ""),
+                 ("lag 0, 1 frame drawn", 0, False, "live", ("max_frames:=1",), ""),
+                 ("lag 0 + foxglove client", 0, False, "live", (), "client"),
+                 ("lag 0 + foxglove stalled", 0, False, "live", (), "stalled")]
     header = (f"{'scenario':<22} {'msgs':>6} {'median ms':>18} {'p99 ms':>18} {'max ms':>8} "
               f"{'/mesh Hz at viewer':>20} {'rendered fps':>13}  attached")
     print(header)
     print("-" * len(header))
-    for name, lag, attach, source, extra in scenarios:
-        if args.only not in name:
+    for name, lag, attach, source, extra, foxglove in scenarios:
+        if not any(part in name for part in args.only.split(",")):
             continue
         runs = []
         for _ in range(args.repeats):
             with tempfile.TemporaryDirectory(prefix="bench_latency_") as tmp:
-                runs.append(run_demo(args.duration, lag, attach, Path(tmp), source, extra))
+                runs.append(run_demo(args.duration, lag, attach, Path(tmp), source, extra, foxglove))
         med = [r["median"] for r in runs]
         p99 = [r["p99"] for r in runs]
         rate = [r["rate"] for r in runs]
         fps = [r["rendered_fps"] for r in runs]
         all_med = float(np.median(med))
         extra = ""
+        if foxglove:
+            extra = (f"Foxglove client: /mesh {np.median([r['client_mesh_hz'] for r in runs]):.1f} Hz received"
+                     if foxglove == "client" else
+                     f"Foxglove client stalled: {all(r['client_stalled'] for r in runs)}")
         if attach:
             extra = (f"bag /mesh {min(r['bag_mesh'] for r in runs)}+ msgs, gaps {max(r['bag_gaps'] for r in runs)}; "
                      f"topic hz {np.median([r['hz'] for r in runs]):.1f} Hz")
