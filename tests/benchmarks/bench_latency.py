@@ -183,7 +183,7 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=20.0, help="seconds measured per run")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--only", default="", help="run only the scenarios whose name contains this (or one of "
-                                                "these, comma-separated)")
+                                                "these, comma-separated; a whole scenario name selects only it)")
     args = ap.parse_args()
     import open3d
 
@@ -201,7 +201,8 @@ def main() -> int:
     print(header)
     print("-" * len(header))
     for name, lag, attach, source, extra, foxglove in scenarios:
-        if not any(part in name for part in args.only.split(",")):
+        names = {sc[0] for sc in scenarios}
+        if not any(part == name or (part in name and part not in names) for part in args.only.split(",")):
             continue
         runs = []
         for _ in range(args.repeats):
