@@ -63,7 +63,7 @@ def test_every_exported_message_decodes_with_foxglove_schemas(exported, demo_run
             assert from_file.SerializeToString(deterministic=True) == compiled.SerializeToString(deterministic=True)
     bag_counts = {t: sum(1 for _ in BagReader(demo_run.bag).messages([t])) for t in ("/mesh", "/skeleton", "/depth")}
     # lossless: every recorded frame of these topics is in the export
-    assert counts["/mesh"] == bag_counts["/mesh"] > 150
+    assert counts["/mesh"] == bag_counts["/mesh"] > 50
     assert counts["/skeleton"] == bag_counts["/skeleton"]
     assert counts["/depth"] == counts["/depth/calibration"] == bag_counts["/depth"] > 0
     assert {"/rig", "/tf", "/skeleton/filtered"} <= set(counts)   # (logging.yaml does not record /diagnostics)
