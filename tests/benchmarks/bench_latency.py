@@ -145,6 +145,7 @@ def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str
         except subprocess.TimeoutExpired:
             p.kill()
     stages = {}
+    cpu = {d.node: 100.0 * d.stats.get("cpu_s", 0.0) / max(d.uptime, 1e-9) for d in probe.received}
     for d in probe.received:  # the last report of each node: latency of what it receives
         for topic, st in d.stats.get("subscribed", {}).items():
             if topic in STAGES and "latency_ms" in st:
@@ -158,7 +159,7 @@ def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str
     receipt = data[:, 2]
     result = {"n": len(latency), "median": float(np.median(latency)), "p99": float(np.percentile(latency, 99)),
               "max": float(latency.max()), "rate": (len(receipt) - 1) / (receipt[-1] - receipt[0]),
-              "log": log, "stages": stages}
+              "log": log, "stages": stages, "cpu_percent": cpu}
     if foxglove:
         import json
         events = [json.loads(line) for line in (workdir / "client.jsonl").read_text().splitlines() if line.startswith("{")]
@@ -218,6 +219,7 @@ def main() -> int:
             extra = (f"Foxglove client: /mesh {np.median([r['client_mesh_hz'] for r in runs]):.1f} Hz received"
                      if foxglove == "client" else
                      f"Foxglove client stalled: {all(r['client_stalled'] for r in runs)}")
+            extra += f"; foxglove node CPU {np.median([r['cpu_percent'].get('foxglove', np.nan) for r in runs]):.0f} %"
         if attach:
             extra = (f"bag /mesh {min(r['bag_mesh'] for r in runs)}+ msgs, gaps {max(r['bag_gaps'] for r in runs)}; "
                      f"topic hz {np.median([r['hz'] for r in runs]):.1f} Hz")
