@@ -17,8 +17,8 @@ Bandwidth stays bounded and a slow client never stalls the graph: every subscrip
 ``queue="latest"`` (the node sees only the newest frame of each topic; frames it could not take in
 time are skipped upstream, not queued), a message is converted only when a client subscribed to its
 channel, and the SDK keeps at most ``backlog`` outgoing messages per client, dropping the oldest
-data message when a client does not read (``tests/foxglove/test_live.py`` stops a client's reads and
-checks both). ``max_rate`` thins the heavy channels (/mesh ≈ 0.7 MB a frame, /depth 0.6 MB) further
+data message when a client does not read (``tests/foxglove/test_slow_client.py`` stops a client's
+reads for 10 s and checks all of this). ``max_rate`` thins the heavy channels (/mesh ≈ 0.7 MB a frame, /depth 0.6 MB) further
 for a remote viewer on a slow link.
 """
 
