@@ -61,3 +61,31 @@ def test_only_the_configured_skeleton_topics_are_drawn_and_the_camera_placed_onc
     cameras = [f for t, _, d in out if t == "/tf" for f in FrameTransforms.FromString(d).transforms
                if f.child_frame_id == "camera"]
     assert len(cameras) == 1
+
+
+def test_with_the_websocket_server_only_subscribed_channels_are_converted(ws_client, ws_client_env, tmp_path):
+    """The SDK's server is a sink of a channel only while a client subscribes to it: the bridge then
+    converts nothing a client did not ask for (the reference client subscribes to /mesh only)."""
+    from nodes.runtime.testing import Spawned, wait_until
+
+    context = foxglove.Context()
+    server = foxglove.start_server(context=context, port=0)
+    bridge = SceneBridge(context)
+    topo = topology(V=500)
+    frame = msg.MeshVertices(vertices=np.zeros((500, 3), np.float32), stamp=STAMP)
+    client = Spawned([*ws_client, f"ws://127.0.0.1:{server.port}", str(tmp_path), "/mesh", "--keep", "0"],
+                     env={"NODE_PATH": ws_client_env["NODE_PATH"]})
+    try:
+        bridge.handle("/mesh/topology", topo)
+        bridge.handle("/skeleton", standing_skeleton())
+        bridge.handle("/mesh", frame)           # creates (advertises) the channel; nobody subscribed yet
+        wait_until(lambda: bridge.channels["/mesh"].has_sinks(), 15, message="client subscribed to /mesh")
+        for _ in range(3):
+            bridge.handle("/mesh", frame)
+            bridge.handle("/skeleton", standing_skeleton())
+        client.wait_for_output('"k":3', timeout=15)
+    finally:
+        client.kill()
+        server.stop()
+    assert bridge.counts.get("/mesh") == 3
+    assert "/skeleton" not in bridge.counts
