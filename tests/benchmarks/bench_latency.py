@@ -46,9 +46,29 @@ REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 
 import messages as msg  # noqa: E402
+from nodes.runtime import Node, Parameter  # noqa: E402
 WARMUP_S = 2.0
 #: topics in pipeline order: their subscribers' receipt latency (median of the last 300) per stage
 STAGES = ("/skeleton", "/skeleton/filtered", "/pose/raw", "/pose", "/mesh")
+
+
+class LiveTakeSource(Node):
+    """Stands in for a live sensor node: publishes the demo take's skeletons at 30 Hz, each stamped
+    at the moment it is published (as a camera driver stamps a frame when it is captured), looping.
+    (Used by name, ``tests.benchmarks.bench_latency:LiveTakeSource``, in :func:`launch_file`.)"""
+
+    parameters = [Parameter("bag", str, "launch/demo_take.mcap"), Parameter("rate", float, 30.0, range=(1.0, 1000.0))]
+
+    def setup(self) -> None:
+        from nodes.bag.player import play_items
+        self.frames = [it.message for it in play_items(REPO / self.params.bag, topics=["/skeleton"])]
+        self.pub = self.publisher("/skeleton", msg.Skeleton)
+        self.timer(1.0 / self.params.rate, self.tick)
+
+    def tick(self) -> None:
+        m = self.frames[self.pub.seq % len(self.frames)]
+        self.pub.publish(msg.Skeleton(joint_set=m.joint_set, user_id=m.user_id, positions=m.positions,
+                                      confidence=m.confidence, stamp=time.time()))
 
 
 
