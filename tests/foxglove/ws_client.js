@@ -4,7 +4,7 @@
 //   node ws_client.js URL OUT_DIR TOPIC[,TOPIC...] [--keep N] [--stall-after N]
 //
 // Subscribes to the listed topics as soon as they are advertised, writes the first N messages of
-// each topic to OUT_DIR/<topic with / as _>.<k>.bin (raw message payloads, as received) and prints
+// each topic (every message of JSON channels) to OUT_DIR/<topic with / as _>.<k>.bin (raw message payloads, as received) and prints
 // one JSON line per event: {"event": "advertise"|"message"|"stalled"|"resumed"|"close", ...}.
 // --stall-after N: after N messages, stop reading the socket (the TCP connection stays open, the
 // server's send buffer fills: a client that stopped reading); SIGUSR1 resumes reading.
@@ -52,7 +52,8 @@ client.on("message", ({ subscriptionId, timestamp, data }) => {
   const k = (counts.get(ch.topic) || 0) + 1;
   counts.set(ch.topic, k);
   const bytes = Buffer.from(data.buffer, data.byteOffset, data.byteLength);
-  if (k <= keep) fs.writeFileSync(path.join(outDir, `${ch.topic.replace(/\//g, "_")}.${k}.bin`), bytes);
+  // JSON (diagnostics) is small: keep all of it
+  if (k <= keep || ch.encoding === "json") fs.writeFileSync(path.join(outDir, `${ch.topic.replace(/\//g, "_")}.${k}.bin`), bytes);
   print({ event: "message", topic: ch.topic, schemaName: ch.schemaName, bytes: bytes.length, k,
           logTime: timestamp.toString(), receivedAt: Date.now() / 1000 });
   total += 1;
