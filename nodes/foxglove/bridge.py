@@ -27,7 +27,8 @@ class SceneBridge:
     """Converts graph messages and logs them on ``context``'s channels (see the module doc)."""
 
     def __init__(self, context: foxglove.Context, *, skeleton_topics=("/skeleton", "/skeleton/filtered"),
-                 side_offset: float = SIDE_OFFSET, camera_position=None, max_rate: float = 0.0) -> None:
+                 side_offset: float = SIDE_OFFSET, camera_position=None, max_rate: float = 0.0,
+                 points_stride: int = 2) -> None:
         self.context = context
         self.skeleton_topics = tuple(skeleton_topics)
         self.side_offset = side_offset
@@ -37,6 +38,7 @@ class SceneBridge:
         self.floor_y: float | None = None
         self.anchor = (0.0, 0.0)
         self.min_interval = 1.0 / max_rate if max_rate > 0 else 0.0
+        self.points_stride = points_stride
         self.channels: dict[str, foxglove.Channel] = {}
         self.rig: msg.Rig | None = None
         self.pose: msg.Pose | None = None
@@ -190,6 +192,10 @@ class SceneBridge:
         cal = self._wanted("/depth/calibration", "CameraCalibration")
         if cal is not None:
             self._log(cal, cv.camera_calibration(m), log_time)
+        points = self._wanted("/depth/points", "PointCloud") if self.points_stride else None
+        if points is not None and not self._rate_limited("/depth/points",
+                                                         time.monotonic() if log_time is None else log_time * 1e-9):
+            self._log(points, cv.depth_points(m, self.points_stride), log_time)
 
     def on_color(self, m: msg.ColorImage, log_time: int | None = None) -> None:
         ch = self._wanted("/color", "RawImage")

@@ -18,6 +18,7 @@ other Skeleton topic)                               a line list, frame ``camera`
                                                     every rig joint (``rig/<joint>``) from ``Pose``
 ``/depth``              ``foxglove.RawImage``       ``DepthImage`` (``16UC1``, millimetres)
 ``/depth/calibration``  ``foxglove.CameraCalibration`` its pinhole intrinsics
+``/depth/points``       ``foxglove.PointCloud``     the depth back-projected (every 2nd pixel)
 ``/color``              ``foxglove.RawImage``       ``ColorImage`` (``rgb8``)
 ``/diagnostics``        JSON (schema below)         ``Diagnostics``, flattened for the Plot panel
 ======================  ==========================  ==============================================
@@ -293,6 +294,30 @@ def depth_image(depth: msg.DepthImage) -> bytes:
     head = fm.RawImage(timestamp=timestamp(depth.stamp), frame_id=depth.frame_id or CAMERA_FRAME, width=w, height=h,
                        encoding="16UC1", step=2 * w).encode()
     return b"".join((head, _length_delimited(6, d.nbytes), memoryview(d).cast("B")))
+
+
+_XYZ_FIELDS = [fm.PackedElementField(name=n, offset=4 * i, type=fm.PackedElementFieldNumericType.Float32)
+               for i, n in enumerate("xyz")]
+
+
+def depth_points(depth: msg.DepthImage, stride: int = 2) -> bytes:
+    """PointCloud (x, y, z float32, camera frame) of every ``stride``-th pixel with a reading,
+    back-projected through the pinhole intrinsics in the sensor's convention (+x to the sensor's left,
+    +y up, +z away: ``x = -(u - cx) z / fx``, ``y = -(v - cy) z / fy``, see nodes/sensor/device.py).
+    The tracked skeleton is in the same frame, so Foxglove draws it inside the performer's points."""
+    d = np.asarray(depth.depth)[::stride, ::stride]
+    v, u = np.nonzero(d)
+    z = d[v, u].astype(np.float32) * np.float32(1e-3)
+    u = (u * stride).astype(np.float32)
+    v = (v * stride).astype(np.float32)
+    xyz = np.empty((len(z), 3), np.float32)
+    xyz[:, 0] = -(u - np.float32(depth.cx)) * z / np.float32(depth.fx)
+    xyz[:, 1] = -(v - np.float32(depth.cy)) * z / np.float32(depth.fy)
+    xyz[:, 2] = z
+    head = fm.PointCloud(timestamp=timestamp(depth.stamp), frame_id=depth.frame_id or CAMERA_FRAME, pose=_IDENTITY,
+                         point_stride=12, fields=_XYZ_FIELDS).encode()
+    data = xyz.astype("<f4", copy=False).tobytes()
+    return b"".join((head, _length_delimited(6, len(data)), data))
 
 
 def color_image(color: msg.ColorImage) -> bytes:

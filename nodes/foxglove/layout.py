@@ -4,7 +4,7 @@ foxglove-sdk's layout classes (``foxglove.layouts``: Foxglove's own layout forma
     .venv/bin/python -m nodes.foxglove.layout > launch/foxglove_layout.json   # regenerate
 
 Panels: a 3D view of ``world`` (the character smooth-shaded, the sensor skeleton and the rig beside
-it, the joint frames, a floor grid at z = 0), the depth image (``16UC1`` through a colour map), plots
+it, the joint frames, the depth points, a floor grid at z = 0), the depth image (``16UC1`` through a colour map), plots
 of the pipeline's latency and rates from ``/diagnostics``, and the raw diagnostics.
 """
 
@@ -28,7 +28,7 @@ RATE_SERIES = (
     ("/pose", '/diagnostics{node=="skin"}.subscribed[:]{topic=="/pose"}.rate_hz'),
     ("/mesh", '/diagnostics{node=="skin"}.published[:]{topic=="/mesh"}.rate_hz'),
 )
-SCENE_TOPICS = ("/mesh", "/skeleton", "/skeleton/filtered", "/rig")
+SCENE_TOPICS = ("/mesh", "/skeleton", "/skeleton/filtered", "/rig", "/depth/points")
 
 
 def default_layout() -> fl.Layout:
@@ -40,6 +40,8 @@ def default_layout() -> fl.Layout:
             "/skeleton": fl.BaseRendererSceneUpdateTopicSettings(visible=True),
             "/skeleton/filtered": fl.BaseRendererSceneUpdateTopicSettings(visible=False),
             "/rig": fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+            "/depth/points": fl.BaseRendererPointCloudTopicSettings(visible=True, point_size=2.0, color_mode="colormap",
+                                                                    color_field="z", color_map="turbo"),
         },
         layers={"grid": fl.BaseRendererGridLayerSettings(layer_id="foxglove.Grid", frame_id=WORLD_FRAME,
                                                          size=10.0, divisions=20, visible=True)},

@@ -4,7 +4,7 @@ A Foxglove WebSocket server (the ``foxglove-sdk`` package's, protocol ``foxglove
 publishing the graph's topics converted to Foxglove's own schemas (see
 :mod:`nodes.foxglove.conversion`): the sensor skeleton, the rig and the skinned character in 3D
 (``SceneUpdate``), the rig's joints as ``FrameTransforms``, the depth image (``RawImage``) with its
-``CameraCalibration``, and every node's ``/diagnostics`` as JSON for the Plot panel. Open
+``CameraCalibration`` and as a ``PointCloud`` in the camera frame, and every node's ``/diagnostics`` as JSON for the Plot panel. Open
 ``launch/foxglove_layout.json`` in Foxglove for a ready layout.
 
     depthpuppet run foxglove                         # beside a running graph; ws://127.0.0.1:8765
@@ -63,6 +63,8 @@ class FoxgloveNode(Node):
         Parameter("mesh", bool, True, description="the character (/mesh/topology + /mesh)"),
         Parameter("rig", bool, True, description="the rig (/rig + /pose): lines and spheres, and /tf joint frames"),
         Parameter("depth", bool, True, description="the depth image (/depth) and the colour image (/color)"),
+        Parameter("points_stride", int, 2, range=(0, 64),
+                  description="/depth/points: back-project every n-th pixel of /depth to a point cloud (0: none)"),
         Parameter("diagnostics", bool, True, description="every node's /diagnostics as JSON (Plot panel)"),
         Parameter("side_offset", float, SIDE_OFFSET, range=(-10.0, 10.0),
                   description="how far beside the character the skeleton and the rig stand (m)"),
@@ -83,7 +85,8 @@ class FoxgloveNode(Node):
         except Exception as e:  # the SDK raises RuntimeError for a port in use or a bad address
             raise UserError(f"node '{self.name}': cannot listen on {p.host}:{p.port}: {e}") from None
         self.bridge = SceneBridge(self.context, skeleton_topics=p.skeletons, side_offset=p.side_offset,
-                                  camera_position=p.camera_position or None, max_rate=p.max_rate)
+                                  camera_position=p.camera_position or None, max_rate=p.max_rate,
+                                  points_stride=p.points_stride)
         for topic in p.skeletons:
             self.subscribe(topic, msg.Skeleton, lambda m, t=topic: self.bridge.on_skeleton(t, m), queue="latest")
         if p.rig:

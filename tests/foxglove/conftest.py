@@ -82,7 +82,7 @@ def cli(*args: str) -> list[str]:
 REPO = HERE.parents[1]
 #: Foxglove channels the live test subscribes to
 LIVE_TOPICS = ("/mesh", "/skeleton", "/skeleton/filtered", "/rig", "/tf", "/depth", "/depth/calibration",
-               "/diagnostics")
+               "/depth/points", "/diagnostics")
 
 
 class DemoRun:

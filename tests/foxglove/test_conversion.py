@@ -184,3 +184,18 @@ def test_diagnostics_json_lists_topics_as_items_for_message_paths():
                                 "latency_ms_median": 4.5, "latency_ms_p99": 9.0}]
     assert j["published"][0]["topic"] == "/mesh" and j["extra"] == {"weights_cached": True}
     assert set(j) <= set(cv.DIAGNOSTICS_JSON_SCHEMA["properties"])
+
+
+def test_depth_points_back_project_through_the_intrinsics():
+    from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
+    depth = np.zeros((48, 64), np.uint16)
+    depth[10, 20] = 2000          # 2 m, left of and above the principal point in the image
+    depth[30, 40] = 1000
+    depth[31, 41] = 1500          # odd pixel: skipped with stride 2
+    d = msg.DepthImage(depth=depth, fx=50.0, fy=40.0, cx=32.0, cy=24.0, stamp=STAMP)
+    pc = parse(PointCloud, cv.depth_points(d, stride=2))
+    assert pc.frame_id == "camera" and pc.point_stride == 12 and [f.name for f in pc.fields] == ["x", "y", "z"]
+    xyz = np.frombuffer(pc.data, "<f4").reshape(-1, 3)
+    # by hand: x = -(u - cx) z / fx (+x is the sensor's left), y = -(v - cy) z / fy (+y up)
+    np.testing.assert_allclose(xyz, [[-(20 - 32) * 2.0 / 50, -(10 - 24) * 2.0 / 40, 2.0],
+                                     [-(40 - 32) * 1.0 / 50, -(30 - 24) * 1.0 / 40, 1.0]], rtol=1e-6)

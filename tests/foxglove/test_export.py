@@ -65,7 +65,7 @@ def test_every_exported_message_decodes_with_foxglove_schemas(exported, demo_run
     # lossless: every recorded frame of these topics is in the export
     assert counts["/mesh"] == bag_counts["/mesh"] > 50
     assert counts["/skeleton"] == bag_counts["/skeleton"]
-    assert counts["/depth"] == counts["/depth/calibration"] == bag_counts["/depth"] > 0
+    assert counts["/depth"] == counts["/depth/calibration"] == counts["/depth/points"] == bag_counts["/depth"] > 0
     assert {"/rig", "/tf", "/skeleton/filtered"} <= set(counts)   # (logging.yaml does not record /diagnostics)
 
 

@@ -10,17 +10,20 @@ import numpy as np
 import pytest
 from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
 pytestmark = pytest.mark.slow
 
 SCHEMAS = {"foxglove.SceneUpdate": SceneUpdate, "foxglove.RawImage": RawImage,
-           "foxglove.FrameTransforms": FrameTransforms, "foxglove.CameraCalibration": CameraCalibration}
+           "foxglove.FrameTransforms": FrameTransforms, "foxglove.CameraCalibration": CameraCalibration,
+           "foxglove.PointCloud": PointCloud}
 EXPECTED = {"/mesh": "foxglove.SceneUpdate", "/skeleton": "foxglove.SceneUpdate",
             "/skeleton/filtered": "foxglove.SceneUpdate", "/rig": "foxglove.SceneUpdate",
             "/tf": "foxglove.FrameTransforms", "/depth": "foxglove.RawImage",
-            "/depth/calibration": "foxglove.CameraCalibration", "/diagnostics": "depthpuppet.Diagnostics"}
+            "/depth/calibration": "foxglove.CameraCalibration", "/depth/points": "foxglove.PointCloud",
+            "/diagnostics": "depthpuppet.Diagnostics"}
 
 
 def decode(schema_name: str, data: bytes):
@@ -44,6 +47,9 @@ def test_channels_are_advertised_with_foxglove_schemas(demo_run):
 
 
 def test_client_receives_decodable_scene_and_depth_messages(demo_run):
+    depth_frames = {(m.timestamp.seconds, m.timestamp.nanos): m
+                    for m in (decode("foxglove.RawImage", p.read_bytes()) for p in demo_run.saved("/depth"))}
+    compared = 0
     for topic, schema in EXPECTED.items():
         saved = demo_run.saved(topic)
         assert saved, f"the client received nothing on {topic}"
@@ -57,6 +63,13 @@ def test_client_receives_decodable_scene_and_depth_messages(demo_run):
                 assert (m.width, m.height, m.encoding, m.step) == (320, 240, "16UC1", 640)
                 assert len(m.data) == 320 * 240 * 2
                 assert np.frombuffer(m.data, "<u2").max() == 2000   # the Dummy device's disc at 2 m
+            elif topic == "/depth/points":   # every 2nd pixel with a reading of the /depth frame it came from
+                z = np.sort(np.frombuffer(m.data, "<f4").reshape(-1, 3)[:, 2])
+                image = depth_frames.get((m.timestamp.seconds, m.timestamp.nanos))
+                if image is not None:
+                    pixels = np.frombuffer(image.data, "<u2").reshape(image.height, image.width)[::2, ::2]
+                    np.testing.assert_allclose(z, np.sort(pixels[pixels > 0]) * 1e-3, rtol=1e-6)
+                    compared += 1
             elif topic in ("/skeleton", "/skeleton/filtered"):
                 (e,) = m.entities
                 assert e.frame_id == "camera" and len(e.spheres) == 15
@@ -64,6 +77,7 @@ def test_client_receives_decodable_scene_and_depth_messages(demo_run):
                 assert m.entities[0].frame_id == "character" and len(m.entities[0].spheres) > 15
             elif topic == "/tf":
                 assert {"character"} <= {t.child_frame_id for t in m.transforms}
+    assert compared >= 10, "too few /depth/points messages with their /depth frame"
     # the whole take streamed, not a few frames: the client saw most of the graph's /mesh
     assert len(demo_run.messages("/mesh")) >= 0.5 * len(demo_run.mesh)
 
