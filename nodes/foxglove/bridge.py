@@ -36,6 +36,7 @@ class SceneBridge:
         self.camera_position = self.fixed_camera
         self.first_skeleton: msg.Skeleton | None = None
         self.floor_y: float | None = None
+        self._floor_from_mesh = False
         self.anchor = (0.0, 0.0)
         self.min_interval = 1.0 / max_rate if max_rate > 0 else 0.0
         self.points_stride = points_stride
@@ -167,7 +168,7 @@ class SceneBridge:
             self.mesh = None
             self._drop("/mesh", f"bad /mesh/topology: {e}")
             return
-        if len(m.rest_vertices):
+        if len(m.rest_vertices) and not self._floor_from_mesh:
             self.floor_y = float(np.min(np.asarray(m.rest_vertices)[:, 1]))
             self._place_camera()
 
@@ -175,6 +176,7 @@ class SceneBridge:
         if self.mesh is None:
             self._drop("/mesh", "no /mesh/topology received yet")
             return
+        self._floor_from_first_mesh(m, log_time)
         ch = self._wanted("/mesh", "SceneUpdate")
         if ch is None or self._rate_limited("/mesh", time.monotonic() if log_time is None else log_time * 1e-9):
             return
@@ -184,6 +186,16 @@ class SceneBridge:
             self._drop("/mesh", str(e))
             return
         self._log(ch, data, log_time)
+
+    def _floor_from_first_mesh(self, m: msg.MeshVertices, log_time: int | None) -> None:
+        """The floor is where the character's feet are in its first frame (the retarget plants them
+        on its own floor estimate, which need not be the rest pose's lowest vertex)."""
+        if self._floor_from_mesh or self.mesh is None or len(m.vertices) != self.mesh.vertex_count:
+            return
+        self._floor_from_mesh = True
+        self.floor_y = float(np.min(np.asarray(m.vertices)[:, 1]))
+        self._place_camera()
+        self.publish_frames(m.stamp, log_time)
 
     def on_depth(self, m: msg.DepthImage, log_time: int | None = None) -> None:
         ch = self._wanted("/depth", "RawImage")

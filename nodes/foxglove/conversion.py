@@ -27,7 +27,8 @@ Frames: ``world`` is z-up (Foxglove's and ROS's convention); ``character`` is th
 +z towards the sensor), turned a quarter turn about x into ``world``; ``camera`` is the sensor frame
 (y up, z away from the camera), a half turn about y from ``character`` (the performer faces the
 sensor, the character faces the viewer) and placed so the tracked skeleton stands beside the
-character (:func:`camera_beside`). The character's floor (its lowest rest vertex) is world z = 0,
+character (:func:`camera_beside`). The character's floor (its lowest vertex in the first /mesh frame, else in
+the rest pose) is world z = 0,
 where Foxglove draws its grid.
 
 The character mesh is the heavy message (13k vertices). A SceneUpdate entity always replaces the

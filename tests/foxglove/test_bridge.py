@@ -89,3 +89,19 @@ def test_with_the_websocket_server_only_subscribed_channels_are_converted(ws_cli
         server.stop()
     assert bridge.counts.get("/mesh") == 3
     assert "/skeleton" not in bridge.counts
+
+
+def test_floor_is_where_the_first_mesh_frame_stands_and_the_skeleton_stands_on_it():
+    topo = topology(V=500)
+    topo.rest_vertices = topo.rest_vertices.copy()
+    topo.rest_vertices[:, 1] = np.linspace(-1.0, 1.0, 500)          # rest pose lowest at -1.0
+    first = topo.rest_vertices.copy()
+    first[:, 1] += 0.3                                                # the first frame stands at -0.7
+    sk = standing_skeleton()
+    _, out = run_bridge([("/mesh/topology", topo), ("/skeleton", sk),
+                         ("/mesh", msg.MeshVertices(vertices=first, stamp=STAMP)), ("/skeleton", sk)])
+    last = [FrameTransforms.FromString(d).transforms for t, _, d in out if t == "/tf"][-1]
+    by_child = {f.child_frame_id: f for f in last}
+    assert abs(by_child["character"].translation.z - 0.7) < 1e-6     # world z = 0 at the first frame's feet
+    lowest = float(sk.positions[[13, 14], 1].min())
+    assert abs(by_child["camera"].translation.y - (-0.7 - lowest)) < 1e-6
