@@ -2,15 +2,19 @@
 #   depthpuppet launch launch/live.yaml                      # first connected device
 #   depthpuppet launch launch/live.yaml uri:=dummy           # OpenNI2's Dummy device (no hardware)
 #   depthpuppet launch launch/live.yaml uri:=take.oni        # an OpenNI2 recording
-# /skeleton comes from NiTE2 when it is installed (NITE2_REDIST64 set, see the README).
+#   depthpuppet launch launch/live.yaml source:=sim          # no camera: the depth simulator (clip:=, body:=)
+# /skeleton comes from NiTE2 when it is installed (NITE2_REDIST64 set, see the README), else from
+# the depth-only tracker node (tracker:=auto; tracker:=true forces it, tracker:=false turns it off).
 args:
   rig: {default: rigs/makehuman/rig.yaml, description: "character rig"}
   lag: {default: 4, description: "filter delay in frames (4 = 133 ms at 30 Hz)"}
   uri: {default: "", description: "OpenNI2 device URI, 'dummy', or an .oni file ('' = any device)"}
+  source: {default: camera, description: "camera (OpenNI2) | sim (depth simulator, launch/live/source_sim.yaml)"}
+  tracker: {default: auto, description: "auto (when NiTE2 publishes no /skeleton) | true | false"}
+include:
+  - live/source_$(arg source).yaml
+  - live/tracker_$(arg tracker).yaml
 nodes:
-  - name: sensor
-    node: sensor_openni2
-    params: {uri: $(arg uri)}           # reconnects to an unplugged device by itself
   # wrong frames are easiest to see in positions: reject and smooth them before retarget
   # (measured better than filtering /pose: tests/benchmarks/bench_filter.py)
   - name: clean

@@ -65,7 +65,8 @@ class SensorOpenNI2Node(Node):
             if install is None:
                 if p.skeleton == "nite":
                     raise UserError(f"parameter 'skeleton': nite: {why}")
-                self.log.info("%s: publishing /depth only (the tracker node can make /skeleton)", why)
+                self.log.info("%s: publishing /depth only; /skeleton comes from the depth-only tracker node "
+                              "(launch/live.yaml starts it: tracker:=auto)", why)
             else:
                 source = nite.NiteSource(sensor, nite.nite2_module(), install, self.log)
                 self.skeleton_pub = self.publisher("/skeleton", msg.Skeleton)

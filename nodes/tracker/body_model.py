@@ -75,7 +75,7 @@ class BodyModel:
         return m
 
 
-def scaled_template(height: float = TEMPLATE_HEIGHT) -> BodyModel:
+def scaled_template(height: float = TEMPLATE_HEIGHT, radius_scale: float = 1.15) -> BodyModel:
     """The generic body scaled to ``height`` metres (clamped to 1.0–2.2 m)."""
     h = float(np.clip(height, 1.0, 2.2))
     s = h / TEMPLATE_HEIGHT
@@ -85,7 +85,7 @@ def scaled_template(height: float = TEMPLATE_HEIGHT) -> BodyModel:
     rest *= s
     cap_a = np.array([J[a] for a, _, _ in _CAPSULES_175])
     cap_b = np.array([J[b] for _, b, _ in _CAPSULES_175])
-    radius = np.array([r for _, _, r in _CAPSULES_175]) * s
+    radius = np.array([r for _, _, r in _CAPSULES_175]) * s * radius_scale
     pairs = [(a, b, 3.0) for a, b in NITE15_BONES] + [(J[a], J[b], w) for a, b, w in _TORSO_PAIRS]
     seen, uniq = set(), []
     for a, b, w in pairs:

@@ -113,7 +113,7 @@ def estimate_height(seg: Segment, floor: Floor | None, default: float = 1.75) ->
     up = floor.normal
     lateral = p - np.outer(p @ up, up)
     c = seg.centroid - (seg.centroid @ up) * up
-    central = np.linalg.norm(lateral - c, axis=1) < 0.12
+    central = np.linalg.norm(lateral - c, axis=1) < 0.25
     if central.sum() < 20:
         return default
     top = float(np.percentile(floor.distance(p[central]), 99.0))

@@ -117,8 +117,12 @@ def person_segment(z: np.ndarray, k: Intrinsics, stride: int, floor: Floor | Non
     discontinuity larger than ``edge_jump`` (which separates a person from a wall behind) are
     cut before labelling.
     """
-    valid = (z > 0.3) & (z < max_range)
     measured = z > 0
+    # scattered dropouts (hair, edges) would cut the blob into pieces: for connectivity only, a
+    # missing pixel takes the nearest depth among its 3×3 neighbours
+    near = ndimage.grey_erosion(np.where(measured, z, np.float32(np.inf)), size=(3, 3))
+    z_conn = np.where(measured, z, np.where(np.isfinite(near), near, 0.0))
+    valid = (z_conn > 0.3) & (z_conn < max_range)
     pts_all = None
     floor_px = np.zeros_like(valid)
     if floor is not None:
@@ -130,17 +134,18 @@ def person_segment(z: np.ndarray, k: Intrinsics, stride: int, floor: Floor | Non
         floor_px[v[~above], u[~above]] = True
     # depth discontinuities: a pixel whose 4-neighbour differs by more than edge_jump (scaled
     # with depth: the sensor's step grows with z) is a boundary
-    zc = np.where(valid, z, 0.0)
+    zc = np.where(valid, z_conn, 0.0)
     jump = edge_jump * np.maximum(zc, 1.0) / 2.0
     edge = np.zeros_like(valid)
-    dzx = np.abs(np.diff(zc, axis=1)) > jump[:, 1:]
-    dzy = np.abs(np.diff(zc, axis=0)) > jump[1:, :]
+    # only between two valid pixels: dropouts (0) are not discontinuities
+    dzx = (np.abs(np.diff(zc, axis=1)) > jump[:, 1:]) & valid[:, 1:] & valid[:, :-1]
+    dzy = (np.abs(np.diff(zc, axis=0)) > jump[1:, :]) & valid[1:, :] & valid[:-1, :]
     edge[:, 1:] |= dzx
     edge[:, :-1] |= dzx
     edge[1:, :] |= dzy
     edge[:-1, :] |= dzy
     core = valid & ~edge
-    labels, n = ndimage.label(core)
+    labels, n = ndimage.label(core, structure=np.ones((3, 3)))
     if n == 0:
         return None
     sizes = np.bincount(labels.ravel(), minlength=n + 1)
@@ -153,7 +158,7 @@ def person_segment(z: np.ndarray, k: Intrinsics, stride: int, floor: Floor | Non
     for lab in candidates:
         sl = objs[lab - 1]
         sub = labels[sl] == lab
-        zs = z[sl][sub]
+        zs = z_conn[sl][sub]
         zmed = float(np.median(zs))
         if zmed >= best_z:
             continue
@@ -174,13 +179,13 @@ def person_segment(z: np.ndarray, k: Intrinsics, stride: int, floor: Floor | Non
     mask[sl] = labels[sl] == best
     # grow back over the cut edge pixels that touch the blob at a similar depth (limb outlines)
     grown = ndimage.binary_dilation(mask) & valid & edge
-    grown &= np.abs(z - best_z) < 1.0
+    grown &= np.abs(z_conn - best_z) < 1.0
     mask |= grown
     # dropouts inside the body are not background
     mask = ndimage.binary_fill_holes(ndimage.binary_closing(mask, iterations=1)) & (measured | ~valid) | mask
     free = measured & ~mask & ~floor_px & (z > best_z - 0.3)
     free = ndimage.binary_erosion(free, iterations=1, border_value=1)   # edge pixels are unreliable
-    pts = back_project(z, k, mask)
+    pts = back_project(z, k, mask & measured)
     if floor is not None and len(pts):
         pts = pts[floor.distance(pts) > floor_margin]
         mask_pts = pts

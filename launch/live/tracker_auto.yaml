@@ -1,0 +1,5 @@
+# live.yaml tracker:=auto — the depth tracker runs, and stands by while NiTE2 publishes /skeleton.
+nodes:
+  - name: tracker
+    node: tracker
+    params: {mode: auto}

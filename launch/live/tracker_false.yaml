@@ -1,0 +1,2 @@
+# live.yaml tracker:=false — no depth tracker: /skeleton only from NiTE2 (if installed).
+nodes: []
