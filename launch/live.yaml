@@ -11,6 +11,12 @@ args:
   uri: {default: "", description: "OpenNI2 device URI, 'dummy', or an .oni file ('' = any device)"}
   source: {default: camera, description: "camera (OpenNI2) | sim (depth simulator, launch/live/source_sim.yaml)"}
   tracker: {default: auto, description: "auto (when NiTE2 publishes no /skeleton) | true | false"}
+  clip: {default: ../shared/data/mocap/cmu_ccrig/006_14.bvh, description: "source:=sim: BVH clip or bag the body performs"}
+  body: {default: rigs/riggedfigure/rig.yaml, description: "source:=sim: rig of the rendered body"}
+  seed: {default: 0, description: "source:=sim: sensor-noise seed"}
+  headless: {default: auto, description: "auto | true | false (viewer window needs a display)"}
+  out: {default: out/live, description: "headless viewer: folder for the rendered frames"}
+  frames: {default: false, description: "headless viewer: write frames (true | false | auto)"}
 include:
   - live/source_$(arg source).yaml
   - live/tracker_$(arg tracker).yaml
@@ -35,3 +41,4 @@ nodes:
     node: viewer
     required: false
     respawn: true
+    params: {headless: $(arg headless), output_dir: $(arg out), write_frames: $(arg frames)}

@@ -24,21 +24,23 @@ from messages.joint_sets import NITE15
 from nodes.runtime import Node, Parameter
 
 
-def check_depth(m: msg.DepthImage) -> str | None:
-    """Why a /depth frame cannot be tracked, or None."""
+def check_depth(m: msg.DepthImage) -> tuple[str, str] | None:
+    """(kind, explanation) of why a /depth frame cannot be tracked, or None."""
     d = m.depth
     if not isinstance(d, np.ndarray) or d.ndim != 2 or d.dtype != np.uint16:
-        return f"depth must be a 2-D uint16 image (got {getattr(d, 'dtype', type(d))} {getattr(d, 'shape', '')})"
+        return "format", f"depth must be a 2-D uint16 image (got {getattr(d, 'dtype', type(d))} {getattr(d, 'shape', '')})"
     h, w = d.shape
     if not (60 <= h <= 2048 and 80 <= w <= 2048):
-        return f"depth size {w}x{h} outside 80x60..2048x2048"
+        return "size", f"depth size {w}x{h} outside 80x60..2048x2048"
     k = (m.fx, m.fy, m.cx, m.cy)
     if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in k):
-        return f"intrinsics not finite: fx={m.fx} fy={m.fy} cx={m.cx} cy={m.cy}"
+        return "intrinsics", f"intrinsics not finite: fx={m.fx} fy={m.fy} cx={m.cx} cy={m.cy}"
     if not (0.3 * w <= m.fx <= 5 * w and 0.3 * w <= m.fy <= 5 * w):
-        return f"focal length fx={m.fx:.1f} fy={m.fy:.1f} implausible for a {w}-pixel-wide image"
+        return "intrinsics", f"focal length fx={m.fx:.1f} fy={m.fy:.1f} implausible for a {w}-pixel-wide image"
     if not (0 <= m.cx <= w and 0 <= m.cy <= h):
-        return f"principal point ({m.cx:.1f}, {m.cy:.1f}) outside the {w}x{h} image"
+        return "intrinsics", f"principal point ({m.cx:.1f}, {m.cy:.1f}) outside the {w}x{h} image"
+    if not d.any():
+        return "empty", "all pixels zero (no depth)"
     return None
 
 
@@ -112,11 +114,9 @@ class TrackerNode(Node):
         if self.standing_by:
             self.counts["standby_frames"] += 1
             return
-        why = check_depth(m)
-        if why is None and not m.depth.any():
-            why = "all pixels zero (no depth)"
-        if why is not None:
-            self._drop(why)
+        bad = check_depth(m)
+        if bad is not None:
+            self._drop(*bad)
             return
         t0 = time.perf_counter()
         out = self.tracker.step(m.depth, float(m.fx), float(m.fy), float(m.cx), float(m.cy))
@@ -156,8 +156,8 @@ class TrackerNode(Node):
             d["explained"] = round(out.explained, 3)
         self.diagnostics_extra["tracker"] = d
 
-    def _drop(self, reason: str) -> None:
-        self.dropped[reason.split(" (")[0].split(":")[0]] += 1
+    def _drop(self, kind: str, reason: str) -> None:
+        self.dropped[kind] += 1
         self.counts["bad_frames"] += 1
         self._update_diagnostics()
         now = time.monotonic()
