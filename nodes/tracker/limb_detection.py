@@ -105,22 +105,16 @@ def best_limbs(X: np.ndarray, seg: Segment, body: BodyModel, field: SilhouetteFi
 
 
 def estimate_height(seg: Segment, floor: Floor | None, default: float = 1.75) -> float:
-    """Body height from the top of the blob's central column above the floor (arms raised to the
-    side do not count); ``default`` without a floor (the body may be cut by the image)."""
+    """Body height: the top of the blob above the floor (99.5th percentile of the points' heights,
+    so a few stray pixels do not count); ``default`` without a floor (the body may be cut by the
+    image). Arms raised above the head make it too tall: initialise on ordinary poses."""
     if floor is None:
         return default
-    p = seg.points
-    up = floor.normal
-    lateral = p - np.outer(p @ up, up)
-    c = seg.centroid - (seg.centroid @ up) * up
-    central = np.linalg.norm(lateral - c, axis=1) < 0.25
-    if central.sum() < 20:
-        return default
-    top = float(np.percentile(floor.distance(p[central]), 99.0))
-    return top
+    # the crown is usually lost to dropouts (hair, grazing angle): the top seen is ~95 % of the height
+    return float(np.percentile(floor.distance(seg.points), 99.5)) / 0.95
 
 
-def initial_pose(seg: Segment, floor: Floor | None, body: BodyModel) -> np.ndarray:
+def initial_pose(seg: Segment, floor: Floor | None, body: BodyModel, yaw: float = 0.0) -> np.ndarray:
     """The rest pose standing on the floor under the blob, facing the camera (no floor: the head
     at the top of the blob, upright in the image)."""
     if floor is not None:
@@ -130,7 +124,7 @@ def initial_pose(seg: Segment, floor: Floor | None, body: BodyModel) -> np.ndarr
         up = np.array([0.0, 1.0, 0.0])
         top = seg.points[np.argmax(seg.points[:, 1])]
         origin = np.array([seg.centroid[0], top[1] - body.height, seg.centroid[2]])
-    X = place(body.rest, origin, 0.0, up)
+    X = place(body.rest, origin, yaw, up)
     # the visible surface is the front: the joints lie about a torso half-depth behind it
     shift = np.median(seg.points[:, 2]) + 0.08 * body.height / 1.75 - X[J["TORSO"], 2]
     X[:, 2] += shift

@@ -67,11 +67,12 @@ def back_project(z: np.ndarray, k: Intrinsics, mask: np.ndarray | None = None) -
 
 def fit_floor(points: np.ndarray, rng: np.random.Generator, *, iterations: int = 120,
               threshold: float = 0.02, up_hint=(0.0, 1.0, 0.0), max_tilt_deg: float = 45.0,
-              min_inliers: int = 200) -> Floor | None:
+              min_inliers: int = 200, min_spread: float = 0.25) -> Floor | None:
     """RANSAC plane whose normal is within ``max_tilt_deg`` of ``up_hint``; None if none is supported.
 
     Refined by least squares on the inliers. The normal is oriented so that the camera is above
-    the floor (offset > 0).
+    the floor (offset > 0); the inliers must spread ``min_spread`` m (standard deviation) along
+    both directions of the plane.
     """
     n_pts = len(points)
     if n_pts < max(min_inliers, 3):
@@ -97,10 +98,14 @@ def fit_floor(points: np.ndarray, rng: np.random.Generator, *, iterations: int =
     if len(inl) < min_inliers:
         return None
     centre = inl.mean(axis=0)
-    _, _, vt = np.linalg.svd(inl - centre, full_matrices=False)
+    _, sv, vt = np.linalg.svd(inl - centre, full_matrices=False)
     n = vt[2] * np.sign(vt[2] @ up)
     d = -float(n @ centre)
-    if d < 0:   # the camera must be above the floor
+    if d < 0.2 or n @ up < cos_tilt:   # the camera stands above the floor; the floor is level-ish
+        return None
+    # a floor is a wide surface: not a person's belly filling the lower half of the image
+    spread = sv[:2] / np.sqrt(len(inl))
+    if spread[1] < min_spread:
         return None
     rms = float(np.sqrt(np.mean((inl @ n + d) ** 2)))
     return Floor(n.astype(np.float64), d, len(inl), rms)
@@ -183,7 +188,10 @@ def person_segment(z: np.ndarray, k: Intrinsics, stride: int, floor: Floor | Non
     mask |= grown
     # dropouts inside the body are not background
     mask = ndimage.binary_fill_holes(ndimage.binary_closing(mask, iterations=1)) & (measured | ~valid) | mask
-    free = measured & ~mask & ~floor_px & (z > best_z - 0.3)
+    # the floor is free space too (a leg drawn over it is wrong), except right under the body
+    # where the floor margin removed the soles of the feet
+    near_body = ndimage.binary_dilation(mask, iterations=3)
+    free = measured & ~mask & ~(floor_px & near_body) & (z > best_z - 0.3)
     free = ndimage.binary_erosion(free, iterations=1, border_value=1)   # edge pixels are unreliable
     pts = back_project(z, k, mask & measured)
     if floor is not None and len(pts):

@@ -37,7 +37,8 @@ class TrackerConfig:
     max_outside: float = 0.35         # above: a miss
     redetect_support: float = 4.0     # a limb end with less point support is re-detected
     lost_after: int = 3
-    init_frames: int = 1              # consecutive good frames before publishing
+    redetect_every: int = 10          # frames between detections run alongside tracking
+    init_yaws: tuple = (0.0, 0.5, -0.5, 1.4, -1.4)   # rad: facing the camera, turned, side on
     default_height: float = 1.75      # m, when no floor is visible
     fit: FitConfig = field(default_factory=FitConfig)
 
@@ -105,6 +106,13 @@ class SkeletonTracker:
                 if det.score(alt.joints, seg, self.body, silhouette) > det.score(res.joints, seg, self.body, silhouette):
                     res = alt
                     redetected = len(weak) or 4
+            if self.frame % cfg.redetect_every == 0:
+                # detection in parallel with registration (Wei et al. 2012): a fresh initialisation
+                # replaces the tracked fit when it explains the depth better (drift, lost limbs)
+                alt = self._detect(seg, silhouette, self.body, yaws=(0.0, self._yaw(res.joints)))
+                if det.score(alt.joints, seg, self.body, silhouette) > det.score(res.joints, seg, self.body, silhouette) + 0.02:
+                    res = alt
+                    redetected = 4
         if not self._good(res):
             self.misses += 1
             if self.misses >= cfg.lost_after or self.state != "tracking":
@@ -136,15 +144,31 @@ class SkeletonTracker:
     def _initialise(self, seg, silhouette):
         height = det.estimate_height(seg, self.floor, self.cfg.default_height)
         self.body = scaled_template(height)
-        X0 = det.initial_pose(seg, self.floor, self.body)
-        # torso first (limbs follow), then every limb's best hypothesis, then the full fit
-        res = fit(X0, seg, self.body, None, self.cfg.fit, silhouette, iterations=4)
-        Y, _ = det.best_limbs(res.joints, seg, self.body, silhouette)
-        res = fit(Y, seg, self.body, None, self.cfg.fit, silhouette, iterations=self.cfg.fit.iterations)
-        Y, _ = det.best_limbs(res.joints, seg, self.body, silhouette)
-        res = fit(Y, seg, self.body, None, self.cfg.fit, silhouette, iterations=self.cfg.fit.iterations)
+        res = self._detect(seg, silhouette, self.body)
         self.X_prev = None
         return res, height
+
+    def _yaw(self, X: np.ndarray) -> float:
+        """The torso's turn about the floor normal (0 = facing the camera)."""
+        back = det.torso_frame(X)[2]
+        return float(np.arctan2(back[0], back[2]))
+
+    def _detect(self, seg, silhouette, body, yaws=None):
+        """Detection: the rest pose placed on the blob (a few turns and depths), every limb's best
+        hypothesis, then the fit; the best-scoring start wins."""
+        best, best_score = None, -np.inf
+        for yaw in (self.cfg.init_yaws if yaws is None else yaws):
+            X0 = det.initial_pose(seg, self.floor, body, yaw=yaw)
+            Y, s0 = det.best_limbs(X0, seg, body, silhouette)
+            if best is not None and s0 < best_score - 0.25:
+                continue
+            res = fit(Y, seg, body, None, self.cfg.fit, silhouette, iterations=self.cfg.fit.iterations)
+            Y, _ = det.best_limbs(res.joints, seg, body, silhouette)
+            res = fit(Y, seg, body, None, self.cfg.fit, silhouette, iterations=self.cfg.fit.iterations)
+            s = det.score(res.joints, seg, body, silhouette)
+            if s > best_score:
+                best, best_score = res, s
+        return best
 
     def _weak_limbs(self, res) -> list[str]:
         ends = {"L_ARM": J["L_HAND"], "R_ARM": J["R_HAND"], "L_LEG": J["L_FOOT"], "R_LEG": J["R_FOOT"]}
