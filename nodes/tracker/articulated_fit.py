@@ -37,7 +37,7 @@ AXIS_SAMPLES = 5
 @dataclass
 class FitConfig:
     iterations: int = 8
-    robust_scale: float = 0.03          # m, Geman–McClure scale of the data term
+    robust_scale: float = 0.05          # m, Geman–McClure scale of the data term
     max_residual: float = 0.25          # m, points further from the model are ignored
     w_data: float = 1.0
     w_length: float = 30.0

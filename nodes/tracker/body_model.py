@@ -34,8 +34,8 @@ TEMPLATE_HEIGHT = 1.75
 
 # (joint a, joint b, radius at H = 1.75); a == b is a sphere
 _CAPSULES_175 = [
-    ("HEAD", "HEAD", 0.095), ("NECK", "HEAD", 0.055), ("NECK", "TORSO", 0.12),
-    ("L_SHOULDER", "L_HIP", 0.085), ("R_SHOULDER", "R_HIP", 0.085), ("L_HIP", "R_HIP", 0.085),
+    ("HEAD", "HEAD", 0.095), ("NECK", "HEAD", 0.055), ("NECK", "TORSO", 0.135),
+    ("L_SHOULDER", "L_HIP", 0.05), ("R_SHOULDER", "R_HIP", 0.05), ("L_HIP", "R_HIP", 0.085),
     ("L_SHOULDER", "R_SHOULDER", 0.06),
     ("L_SHOULDER", "L_ELBOW", 0.048), ("L_ELBOW", "L_HAND", 0.038), ("L_HAND", "L_HAND", 0.045),
     ("R_SHOULDER", "R_ELBOW", 0.048), ("R_ELBOW", "R_HAND", 0.038), ("R_HAND", "R_HAND", 0.045),

@@ -37,7 +37,7 @@ class TrackerConfig:
     max_outside: float = 0.35         # above: a miss
     redetect_support: float = 4.0     # a limb end with less point support is re-detected
     lost_after: int = 3
-    redetect_every: int = 10          # frames between detections run alongside tracking
+    redetect_every: int = 5           # frames between detections run alongside tracking
     init_yaws: tuple = (0.0, 0.5, -0.5, 1.4, -1.4)   # rad: facing the camera, turned, side on
     default_height: float = 1.75      # m, when no floor is visible
     fit: FitConfig = field(default_factory=FitConfig)

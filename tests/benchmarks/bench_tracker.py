@@ -71,10 +71,14 @@ def run_clip(clip: Path, body: str, seed: int, max_frames: int, reset_every: flo
 
 def calibrate(rows) -> np.ndarray:
     """(15, 3) median offset truth − tracker in the tracker's torso frame (right, up, back)."""
+    # only frames the tracker got right overall (mean error < 8 cm): a joint definition offset is
+    # what is left when the pose is right, not the error of a wrong pose
     d = [torso_frame(r["joints"]) @ (r["truth"] - r["joints"]).T for r in rows
-         if r["joints"] is not None and r["view"]]
+         if r["joints"] is not None and r["view"] and np.linalg.norm(r["truth"] - r["joints"], axis=1).mean() < 0.08]
+    if not d:
+        return np.zeros((15, 3))
     d = np.array(d).transpose(0, 2, 1)                  # (T, 15, 3)
-    good = np.linalg.norm(d, axis=2) < 0.15             # offsets of frames that tracked
+    good = np.linalg.norm(d, axis=2) < 0.15
     return np.array([np.median(d[good[:, j], j], axis=0) if good[:, j].sum() > 10 else np.zeros(3)
                      for j in range(15)])
 
@@ -141,13 +145,16 @@ def main(argv=None) -> int:
     cal_rows = run_clip(Path(a.calibration_clip), a.body, 999, a.max_frames, None)
     offset = calibrate(cal_rows)
     results = {"body": a.body, "load_before": os.getloadavg(), "offset_m": offset.round(4).tolist(), "clips": {}}
-    all_E, all_v, ms, rec = [], [], [], []
+    all_E, all_E0, all_v, ms, rec = [], [], [], [], []
     for ci, clip in enumerate(clips):
         rows = run_clip(clip, a.body, 1000 + ci, a.max_frames, a.reset_every or None)
         E, v = score([r for r in rows], offset)
         # forced-loss frames and the second after them are scored too (the tracker must recover)
         name = f"{clip.parent.name}/{clip.name}"
-        results["clips"][name] = {**summary(E), "frames_total": len(rows)}
+        E0, _ = score(rows, np.zeros((15, 3)))
+        results["clips"][name] = {**summary(E), "frames_total": len(rows),
+                                  "uncalibrated": summary(E0)}
+        all_E0.append(E0)
         all_E.append(E)
         all_v.append(v)
         ms += [r["ms"] for r in rows]
@@ -155,6 +162,9 @@ def main(argv=None) -> int:
         print(name, json.dumps(results["clips"][name]), flush=True)
     E, v = np.concatenate(all_E), np.concatenate(all_v)
     results["all"] = summary(E)
+    results["all_uncalibrated"] = summary(np.concatenate(all_E0))
+    results["calibration_frames"] = int(sum(1 for r in cal_rows if r["joints"] is not None and r["view"] and
+                                            np.linalg.norm(r["truth"] - r["joints"], axis=1).mean() < 0.08))
     results["per_joint"] = {n: {"within_10cm": float(np.mean(E[:, j] < 0.1)),
                                 "mean_m": float(np.nanmean(np.where(np.isfinite(E[:, j]), E[:, j], np.nan)))}
                             for j, n in enumerate(NITE15_JOINTS)}
@@ -170,7 +180,7 @@ def main(argv=None) -> int:
     results["load_after"] = os.getloadavg()
     results["wall_s"] = time.time() - t0
     (out / "results.json").write_text(json.dumps(results, indent=1))
-    print(json.dumps({k: results[k] for k in ("all", "by_speed_m_per_s", "recovery_s", "time_per_frame_ms",
+    print(json.dumps({k: results[k] for k in ("all", "all_uncalibrated", "calibration_frames", "by_speed_m_per_s", "recovery_s", "time_per_frame_ms",
                                               "load_before", "load_after")}, indent=1))
     print("per joint:", {n: round(x["within_10cm"], 3) for n, x in results["per_joint"].items()})
     return 0
