@@ -4,7 +4,7 @@
 
 Every clip in ../shared/data/mocap is rendered by the depth simulator (``nodes.depth_sim``) with
 ``--body`` (default RiggedFigure; the tracker's body model is generic anthropometry, built from no
-character; development used the MakeHuman body and seeds 1–21) and sensor seeds 1000 + clip index,
+character; development used the MakeHuman body and seeds 1–21) and sensor seeds 5000 + clip index,
 which development never used. Scores (the issue's list): share of joints within 10 cm, share of
 frames with all 15 within 10 cm, mean per-joint error — per joint, per clip and by motion speed
 (mean truth joint speed of the frame) — after a per-joint offset between the body's joint
@@ -13,7 +13,7 @@ in the tracker's torso frame and reported. Only frames with the whole body in vi
 joint inside the image, 0.8–4.5 m) are scored; a frame without a skeleton counts as all joints
 wrong. Also: time to recover after a forced loss (the tracker is reset every 3 s; frames until
 the mean joint error is below 10 cm again) and the tracker's time per frame (segmentation
-included, one thread; median, p95). Writes ``results.json`` and prints a summary.
+included, one thread; wall-clock and process CPU time, median, p95). Writes ``results.json`` and prints a summary.
 """
 
 from __future__ import annotations
@@ -61,10 +61,10 @@ def run_clip(clip: Path, body: str, seed: int, max_frames: int, reset_every: flo
             tracker.reset()          # forced loss
             forced = True
             next_reset += reset_every
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = tracker.step(f.depth, cam.fx, cam.fy, cam.cx, cam.cy)
-        dt = time.perf_counter() - t0
-        rows.append(dict(stamp=f.stamp, truth=f.truth, joints=out.joints, ms=dt * 1e3, state=out.state,
+        dt, dc = time.perf_counter() - t0, time.process_time() - c0
+        rows.append(dict(stamp=f.stamp, truth=f.truth, joints=out.joints, ms=dt * 1e3, cpu_ms=dc * 1e3, state=out.state,
                          forced=forced, view=in_view(f.truth, cam)))
     return rows
 
@@ -145,9 +145,9 @@ def main(argv=None) -> int:
     cal_rows = run_clip(Path(a.calibration_clip), a.body, 999, a.max_frames, None)
     offset = calibrate(cal_rows)
     results = {"body": a.body, "load_before": os.getloadavg(), "offset_m": offset.round(4).tolist(), "clips": {}}
-    all_E, all_E0, all_v, ms, rec = [], [], [], [], []
+    all_E, all_E0, all_v, ms, cpu, rec = [], [], [], [], [], []
     for ci, clip in enumerate(clips):
-        rows = run_clip(clip, a.body, 1000 + ci, a.max_frames, a.reset_every or None)
+        rows = run_clip(clip, a.body, 5000 + ci, a.max_frames, a.reset_every or None)
         E, v = score([r for r in rows], offset)
         # forced-loss frames and the second after them are scored too (the tracker must recover)
         name = f"{clip.parent.name}/{clip.name}"
@@ -158,6 +158,7 @@ def main(argv=None) -> int:
         all_E.append(E)
         all_v.append(v)
         ms += [r["ms"] for r in rows]
+        cpu += [r["cpu_ms"] for r in rows]
         rec += recovery_times(rows)
         print(name, json.dumps(results["clips"][name]), flush=True)
     E, v = np.concatenate(all_E), np.concatenate(all_v)
@@ -176,7 +177,9 @@ def main(argv=None) -> int:
                              "p90": float(np.percentile(ok, 90)) if ok else None}
     ms = np.array(ms)
     results["time_per_frame_ms"] = {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)),
-                                    "fps_median": float(1000 / np.median(ms))}
+                                    "fps_median": float(1000 / np.median(ms)),
+                                    # CPU time of the process: less inflated by other processes on a loaded machine
+                                    "cpu_median": float(np.median(cpu)), "cpu_p95": float(np.percentile(cpu, 95))}
     results["load_after"] = os.getloadavg()
     results["wall_s"] = time.time() - t0
     (out / "results.json").write_text(json.dumps(results, indent=1))
