@@ -25,7 +25,7 @@ Kinect depth data", Sensors 2012; Smisek, Jancosek & Pajdla, "3D with Kinect", I
   (0, height, 0) looking along +z when not pitched, +x to its left (right-handed, like the camera
   frame). ``p_world = R·p_camera + t`` (:meth:`KinectV1.to_world`, :meth:`KinectV1.to_camera`).
 
-``KinectV1.create("320x240", height=1.0, pitch_deg=4.0)`` builds one; :meth:`KinectV1.noise`
+``KinectV1.create("320x240", height=1.0, pitch_deg=3.0)`` builds one; :meth:`KinectV1.noise`
 turns ideal depth (metres) into what the sensor reports (uint16 mm, 0 = no reading).
 """
 
@@ -35,6 +35,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numba import njit
 
 from nodes.errors import UserError
 
@@ -72,7 +73,7 @@ class KinectV1:
     cx: float = 160.0
     cy: float = 120.0
     height: float = 1.0              # camera above the floor (m)
-    pitch_deg: float = 4.0           # looking down (+) or up (−)
+    pitch_deg: float = 3.0           # looking down (+) or up (−)
     x: float = 0.0                   # sideways position in the world (m, + = the camera's left)
     native_focal: float = NATIVE_FOCAL_PX
     baseline: float = BASELINE_M
@@ -92,7 +93,7 @@ class KinectV1:
         object.__setattr__(self, "t", np.array([self.x, self.height, 0.0]))
 
     @classmethod
-    def create(cls, resolution: str = "320x240", *, height: float = 1.0, pitch_deg: float = 4.0,
+    def create(cls, resolution: str = "320x240", *, height: float = 1.0, pitch_deg: float = 3.0,
                **overrides) -> "KinectV1":
         """A camera at one of :data:`RESOLUTIONS`; raises :class:`UserError` for bad values."""
         w, h, f = parse_resolution(resolution)
@@ -170,17 +171,26 @@ class KinectV1:
 
         Disparity noise and 1/8 px rounding, then the range limits; ``rng=None`` rounds without
         noise (the quantisation alone)."""
-        z = np.asarray(depth_m, dtype=np.float32)
-        valid = np.isfinite(z) & (z > 0)
-        fb = np.float32(self.native_focal * self.baseline)
-        d = np.divide(fb, z, out=np.zeros(z.shape, np.float32), where=valid)
-        if rng is not None:
-            d += rng.standard_normal(z.shape, dtype=np.float32) * np.float32(self.disparity_sigma_px)
-        levels = np.rint(d * np.float32(1.0 / self.disparity_step))
-        valid &= levels > 0
-        zq = np.divide(fb * np.float32(1000.0), levels * np.float32(self.disparity_step),
-                       out=np.zeros(z.shape, np.float32), where=valid)
-        valid &= (zq >= self.min_range * 1000.0) & (zq <= self.max_range * 1000.0)
-        out = np.zeros(z.shape, dtype=np.uint16)
-        out[valid] = np.rint(zq[valid]).astype(np.uint16)
+        z = np.ascontiguousarray(depth_m, dtype=np.float32)
+        gauss = (rng.standard_normal(z.shape, dtype=np.float32) * np.float32(self.disparity_sigma_px)
+                 if rng is not None else np.zeros(z.shape, np.float32))
+        out = np.empty(z.shape, dtype=np.uint16)
+        _measure(z.ravel(), gauss.ravel(), self.native_focal * self.baseline, self.disparity_step,
+                 self.min_range * 1000.0, self.max_range * 1000.0, out.ravel())
         return out
+
+
+@njit(cache=True, nogil=True)
+def _measure(z, gauss, fb, step, min_mm, max_mm, out):
+    """Disparity f·b/z plus noise, rounded to ``step``, back to depth in whole mm (0 = none)."""
+    for i in range(z.shape[0]):
+        out[i] = 0
+        zi = z[i]
+        if not (zi > 0.0) or not np.isfinite(zi):
+            continue
+        k = np.rint((fb / zi + gauss[i]) / step)
+        if k <= 0:
+            continue
+        mm = fb * 1000.0 / (k * step)
+        if min_mm <= mm <= max_mm:
+            out[i] = np.uint16(np.rint(mm))

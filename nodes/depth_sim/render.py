@@ -9,9 +9,11 @@ random one of ``supersample²`` sub-pixel positions (the sensor's lateral jitter
 px = ±0.5 native px at 320×240, ±0.25 px at 640×480); without one, through the pixel's own
 coordinates (exact, for tests).
 
-:func:`render_frame` adds what the sensor does (:class:`Artifacts`): IR shadow, edge dropouts,
-grazing-angle loss, IR-absorbing holes (blobs, and per-triangle loss such as hair), then
-:meth:`KinectV1.noise` (disparity noise, 1/8 px quantisation, range). It returns the
+:func:`render_frame` adds what the sensor does (:class:`Artifacts`): IR shadow, grazing-angle
+loss, IR-absorbing holes (blobs, and per-triangle loss such as hair), then the correlation
+window (:mod:`.correlation_window`: rounded silhouettes, merged fingers, isolated losses
+filled), frayed edges (:func:`.dropouts.edge_mask`), and :meth:`KinectV1.noise` (disparity
+noise, 1/8 px quantisation, range). It returns the
 ``uint16`` depth in mm (0 = no reading) and the ``uint8`` labels of the *ideal* surface (what the
 pixel looks at, also where the sensor lost it; mask with ``depth > 0`` for what it measured).
 
@@ -20,6 +22,7 @@ pixel looks at, also where the sensor lost it; mask with ``depth > 0`` for what 
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +30,7 @@ from numba import njit
 
 from . import body_parts
 from .camera import KinectV1
+from .correlation_window import window_median
 from .dropouts import edge_mask, hole_mask, incidence_mask, probability_mask
 from .ir_shadow import shadowed
 from .rasterize import rasterize
@@ -49,17 +53,18 @@ class Artifacts:
 
     jitter: bool = True
     shadow: bool = True
-    edge_dropout: float = 0.35        # probability of losing a pixel beside a depth jump
+    window_native_px: float = 5.0     # correlation window (native px): 3×3 median at 320×240, 5×5 at 640×480
+    edge_dropout: float = 0.08        # probability of losing a pixel beside a depth jump (after the window)
     edge_jump_m: float = 0.05
     incidence_start_deg: float = 75.0
     incidence_end_deg: float = 88.0
-    hole_fraction: float = 0.02       # of the body's pixels lost to IR-absorbing blobs
-    hole_size_px: int = 3             # blob size at 320×240 (doubled at 640×480)
+    hole_fraction: float = 0.004      # of the body's pixels in IR-absorbing blobs (before the window)
+    hole_size_px: float = 1.5         # blob radius at 320×240 (doubled at 640×480)
     noise: bool = True                # axial (disparity) noise; quantisation is always applied
 
     @classmethod
     def none(cls) -> "Artifacts":
-        return cls(jitter=False, shadow=False, edge_dropout=0.0, incidence_start_deg=90.0,
+        return cls(jitter=False, shadow=False, window_native_px=0.0, edge_dropout=0.0, incidence_start_deg=90.0,
                    incidence_end_deg=91.0, hole_fraction=0.0, noise=False)
 
 
@@ -125,14 +130,18 @@ def _composite(zb, tb, oi, oj, s, P, faces, face_labels, fx, fy, cx, cy, planes,
 
 def render_ideal(vertices_world: np.ndarray, faces: np.ndarray, face_labels: np.ndarray, camera: KinectV1,
                  room: Room = Room(), rng: np.random.Generator | None = None, *, supersample: int = 2,
-                 shadow: bool = True) -> IdealFrame:
-    """The noise-free frame (see the module docstring). ``vertices_world`` may be empty (no body)."""
+                 shadow: bool = True, timings: dict | None = None, cull_back_faces: bool = False) -> IdealFrame:
+    """The noise-free frame (see the module docstring). ``vertices_world`` may be empty (no body).
+    ``timings`` (a dict) receives the ms of each stage: raster, composite, shadow.
+    ``cull_back_faces`` for a closed, outward-wound mesh (:attr:`Body.closed`): half the raster work."""
+    t0 = time.perf_counter()
     H, W = camera.shape
     P = camera.to_camera(np.asarray(vertices_world, dtype=np.float64).reshape(-1, 3))
     faces = np.ascontiguousarray(faces, dtype=np.int32).reshape(-1, 3)
     s = supersample if rng is not None else 1
     if len(faces) and len(P):
-        zb, tb = rasterize(P, faces, W, H, camera.fx, camera.fy, camera.cx, camera.cy, s)
+        zb, tb = rasterize(P, faces, W, H, camera.fx, camera.fy, camera.cx, camera.cy, s,
+                           cull_back_faces=cull_back_faces)
     else:
         zb, tb = np.full((H * s, W * s), np.inf, np.float32), np.full((H * s, W * s), -1, np.int32)
     if s > 1:
@@ -149,6 +158,7 @@ def render_ideal(vertices_world: np.ndarray, faces: np.ndarray, face_labels: np.
         # world z = wall  <=>  R[2]·p + t_z − wall = 0 in the camera frame
         planes.append([*camera.R[2], float(camera.t[2] - room.wall)])
         plane_labels.append(body_parts.WALL)
+    t1 = time.perf_counter()
     depth = np.empty((H, W), np.float32)
     labels = np.empty((H, W), np.uint8)
     cos = np.empty((H, W), np.float32)
@@ -157,40 +167,60 @@ def render_ideal(vertices_world: np.ndarray, faces: np.ndarray, face_labels: np.
     _composite(zb, tb, oi, oj, s, P, faces, np.ascontiguousarray(face_labels, dtype=np.uint8).reshape(-1),
                camera.fx, camera.fy, camera.cx, camera.cy, np.array(planes, dtype=np.float64).reshape(-1, 4),
                np.array(plane_labels, dtype=np.uint8), depth, labels, cos, tri, points)
+    t2 = time.perf_counter()
     lit = np.ones((H, W), dtype=bool)
     if shadow and len(faces) and len(P):
-        lit = ~shadowed(points, P, faces, camera)
+        lit = ~shadowed(points, P, faces, camera, cull_back_faces=cull_back_faces)
+    if timings is not None:
+        t3 = time.perf_counter()
+        timings.update(raster=(t1 - t0) * 1e3, composite=(t2 - t1) * 1e3, shadow=(t3 - t2) * 1e3)
     return IdealFrame(depth, labels, cos, tri, points, lit)
 
 
 def render_frame(vertices_world: np.ndarray, faces: np.ndarray, face_labels: np.ndarray, camera: KinectV1,
                  rng: np.random.Generator, *, room: Room = Room(), artifacts: Artifacts = Artifacts(),
-                 face_dropout: np.ndarray | None = None, ideal_out: list | None = None
-                 ) -> tuple[np.ndarray, np.ndarray]:
+                 face_dropout: np.ndarray | None = None, ideal_out: list | None = None,
+                 timings: dict | None = None, cull_back_faces: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """(H, W) uint16 depth in mm (0 = no reading) and (H, W) uint8 labels of one frame.
 
     ``face_dropout`` (F,) float: per-triangle probability that the sensor gets nothing back
-    (IR-absorbing hair or cloth). ``ideal_out``: a list that receives the :class:`IdealFrame`."""
+    (IR-absorbing hair or cloth). ``ideal_out``: a list that receives the :class:`IdealFrame`.
+    ``timings`` (a dict) receives the ms of each stage (raster, composite, shadow, dropouts, noise)."""
     a = artifacts
     ideal = render_ideal(vertices_world, faces, face_labels, camera, room, rng if a.jitter else None,
-                         shadow=a.shadow)
+                         shadow=a.shadow, timings=timings, cull_back_faces=cull_back_faces)
+    t0 = time.perf_counter()
     if ideal_out is not None:
         ideal_out.append(ideal)
     z = ideal.depth
+    # what the projector does not light or the surface does not return, before the window
     lost = ~ideal.lit
-    lost |= edge_mask(z, rng, a.edge_dropout, a.edge_jump_m)
     if a.incidence_start_deg < 90.0:
         lost |= incidence_mask(ideal.cos_incidence, rng, a.incidence_start_deg, a.incidence_end_deg)
     body = ideal.labels >= body_parts.BODY
+    scale = camera.width / 320.0
     if a.hole_fraction > 0 and body.any():
-        scale = max(1, int(round(camera.width / 320)))
-        lost |= body & hole_mask(z.shape, rng, a.hole_fraction, a.hole_size_px * scale)
+        lost |= hole_mask(z.shape, rng, a.hole_fraction, a.hole_size_px * scale, region=body)
     if face_dropout is not None:
         tri = ideal.triangle
         hit = tri >= 0
         p = np.zeros(z.shape, dtype=np.float32)
         p[hit] = np.asarray(face_dropout, dtype=np.float32)[tri[hit]]
         lost |= probability_mask(p, rng)
+    z = np.where(lost, np.float32(np.inf), z)
+    radius = int(round((a.window_native_px / camera.binning - 1.0) / 2.0))
+    if radius > 0 and body.any():
+        # only around the body: floor and wall are planes (the window changes nothing there but
+        # the ends of the shadow band, which lie within f·b/z of the silhouette)
+        rows, cols = np.flatnonzero(body.any(axis=1)), np.flatnonzero(body.any(axis=0))
+        m = radius + int(np.ceil(camera.fx * camera.baseline / max(float(ideal.depth[body].min()), 0.3)))
+        r0, r1 = max(rows[0] - m, 0), min(rows[-1] + m + 1, z.shape[0])
+        c0, c1 = max(cols[0] - m, 0), min(cols[-1] + m + 1, z.shape[1])
+        z[r0:r1, c0:c1] = window_median(z[r0:r1, c0:c1], radius)
+    lost = edge_mask(z, rng, a.edge_dropout, a.edge_jump_m)
     z = np.where(lost, np.inf, z)
+    t1 = time.perf_counter()
     depth = camera.noise(z, rng if a.noise else None)
+    if timings is not None:
+        timings.update(dropouts=(t1 - t0) * 1e3, noise=(time.perf_counter() - t1) * 1e3)
     return depth, ideal.labels
