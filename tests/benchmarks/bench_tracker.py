@@ -36,6 +36,7 @@ from nodes.tracker.limb_detection import torso_frame  # noqa: E402
 from nodes.tracker.skeleton_tracker import SkeletonTracker  # noqa: E402
 
 MOCAP = ROOT.parent / "shared" / "data" / "mocap"
+CAL_MAX_MEAN = 0.15     # m: calibration frames (see calibrate)
 
 
 def in_view(truth: np.ndarray, cam) -> bool:
@@ -71,14 +72,14 @@ def run_clip(clip: Path, body: str, seed: int, max_frames: int, reset_every: flo
 
 def calibrate(rows) -> np.ndarray:
     """(15, 3) median offset truth − tracker in the tracker's torso frame (right, up, back)."""
-    # only frames the tracker got right overall (mean error < 8 cm): a joint definition offset is
+    # only frames the tracker got roughly right (mean error < 15 cm): a joint definition offset is
     # what is left when the pose is right, not the error of a wrong pose
     d = [torso_frame(r["joints"]) @ (r["truth"] - r["joints"]).T for r in rows
-         if r["joints"] is not None and r["view"] and np.linalg.norm(r["truth"] - r["joints"], axis=1).mean() < 0.08]
+         if r["joints"] is not None and r["view"] and np.linalg.norm(r["truth"] - r["joints"], axis=1).mean() < CAL_MAX_MEAN]
     if not d:
         return np.zeros((15, 3))
     d = np.array(d).transpose(0, 2, 1)                  # (T, 15, 3)
-    good = np.linalg.norm(d, axis=2) < 0.15
+    good = np.linalg.norm(d, axis=2) < 0.25
     return np.array([np.median(d[good[:, j], j], axis=0) if good[:, j].sum() > 10 else np.zeros(3)
                      for j in range(15)])
 
@@ -165,7 +166,7 @@ def main(argv=None) -> int:
     results["all"] = summary(E)
     results["all_uncalibrated"] = summary(np.concatenate(all_E0))
     results["calibration_frames"] = int(sum(1 for r in cal_rows if r["joints"] is not None and r["view"] and
-                                            np.linalg.norm(r["truth"] - r["joints"], axis=1).mean() < 0.08))
+                                            np.linalg.norm(r["truth"] - r["joints"], axis=1).mean() < CAL_MAX_MEAN))
     results["per_joint"] = {n: {"within_10cm": float(np.mean(E[:, j] < 0.1)),
                                 "mean_m": float(np.nanmean(np.where(np.isfinite(E[:, j]), E[:, j], np.nan)))}
                             for j, n in enumerate(NITE15_JOINTS)}
