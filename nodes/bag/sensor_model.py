@@ -26,6 +26,24 @@
    * ``garbage`` — the whole skeleton is garbage: joints scattered uniformly in the body's
      bounding box grown by 0.3 m, and half of them reported with confidence 0.
 
+4. **What real trackers do besides** (all off by default; :data:`REAL_TRACKER` turns them on, as
+   the whole-chain benchmark does):
+
+   * ``pitch_deg`` — the camera is pitched (a tripod is never level): every output point is turned
+     about the camera's x axis, so the camera's y is no longer up; ``SimulatedTake.camera`` holds
+     the rotation (``p_sensor = camera @ p_world``) and ``clean``/``positions`` are in the sensor's
+     frame, the truth is not;
+   * ``dropout_rate`` — confidence-0 episodes (0.3–2 s) on a limb's end (elbow+hand or knee+foot,
+     or just the hand/foot): the tracker keeps reporting the joint, which keeps moving with the
+     performer plus a slowly wandering error of :data:`DROPOUT_SIGMA_M` (CAD-60's confidence-0
+     joints move 12 mm/frame median — they are not frozen);
+   * ``occlusion`` — performers turning away: an elbow, hand, knee or foot that the torso hides
+     from the camera (behind the torso's depth, inside its silhouette) is reported at confidence 0
+     with the same wandering error.
+
+   These draw from a second random stream (seeded by ``seed``), so the first three steps give the
+   same take for a seed whether they are on or not.
+
 Everything is seeded (``numpy.random.default_rng(seed)``), so a seed reproduces the take exactly.
 Labels (``SimulatedTake.kinds``/``.joints``) say which frames are wrong and which joints; the BVH
 importer writes them as ``messages.FrameLabel`` on ``/skeleton/label`` with the skeleton's stamp,
@@ -64,6 +82,15 @@ JITTER_DOF = 4.0
 BONE_STD_M = np.array([1.5, 1.6, 3.0, 2.7, 3.8, 2.9, 3.2, 3.8, 1.6, 5.4, 5.2, 1.6, 5.5, 4.4]) * 1e-2
 #: Correlation time of the bone-length wobble (s).
 BONE_TAU_S = 1.2
+#: Error of a joint the tracker reports at confidence 0 (σ per axis, m) and its correlation time (s).
+DROPOUT_SIGMA_M, DROPOUT_TAU_S = 0.025, 0.3
+#: The tracker's imperfections the whole-chain benchmark uses (``simulate(..., **REAL_TRACKER)``);
+#: ``pitch_deg`` there is the bound: :func:`tracker_pitch` draws the take's pitch within ±8°.
+REAL_TRACKER = dict(wrong_frame_rate=0.02, max_burst=3, dropout_rate=0.03, occlusion=True)
+MAX_PITCH_DEG = 8.0
+_DROPOUT_GROUPS = ([J["L_ELBOW"], J["L_HAND"]], [J["R_ELBOW"], J["R_HAND"]], [J["L_KNEE"], J["L_FOOT"]],
+                   [J["R_KNEE"], J["R_FOOT"]], [J["L_HAND"]], [J["R_HAND"]], [J["L_FOOT"]], [J["R_FOOT"]])
+_OCCLUDABLE = [J[n] for n in ("L_ELBOW", "R_ELBOW", "L_HAND", "R_HAND", "L_KNEE", "R_KNEE", "L_FOOT", "R_FOOT")]
 
 _SWAP_GROUPS = {
     "arms": [J["L_ELBOW"], J["R_ELBOW"], J["L_HAND"], J["R_HAND"]],
@@ -87,6 +114,8 @@ class SimulatedTake:
     clean: np.ndarray           # (T, 15, 3) float32: truth + wobble + jitter, before wrong frames
     seed: int
     params: dict = field(default_factory=dict)
+    camera: np.ndarray = field(default_factory=lambda: np.eye(3))  # p_sensor = camera @ p_world
+    low_confidence: np.ndarray | None = None   # (T, 15) bool: reported at confidence 0 but moving
 
     @property
     def labels(self) -> list[tuple[str, np.ndarray]]:
@@ -131,13 +160,21 @@ def _wobble_bones(truth: np.ndarray, scale: np.ndarray) -> np.ndarray:
     return out
 
 
+def tracker_pitch(seed: int) -> float:
+    """The camera pitch (degrees, within ±:data:`MAX_PITCH_DEG`) of take ``seed`` in the benchmark."""
+    return float(np.random.default_rng([seed, 7]).uniform(-MAX_PITCH_DEG, MAX_PITCH_DEG))
+
+
 def simulate(truth: np.ndarray, rate_hz: float, seed: int = 0, *, wrong_frame_rate: float = 0.02,
              kinds: tuple[str, ...] = KINDS, max_burst: int = 3, jitter: float = 1.0,
-             bone_wobble: float = 1.0) -> SimulatedTake:
+             bone_wobble: float = 1.0, pitch_deg: float = 0.0, dropout_rate: float = 0.0,
+             occlusion: bool = False) -> SimulatedTake:
     """Turn exact (T, 15, 3) NiTE-15 positions (metres, camera frame) into a sensor's output.
 
     ``jitter`` and ``bone_wobble`` scale the fitted noise levels (0 turns them off);
-    ``wrong_frame_rate`` is the expected fraction of wrong frames, ``kinds`` the kinds allowed.
+    ``wrong_frame_rate`` is the expected fraction of wrong frames, ``kinds`` the kinds allowed;
+    ``pitch_deg``, ``dropout_rate`` (expected fraction of frames with a confidence-0 episode) and
+    ``occlusion`` as in the module's step 4.
     """
     truth = np.asarray(truth, dtype=np.float64)
     if truth.ndim != 3 or truth.shape[1:] != (15, 3):
@@ -158,8 +195,19 @@ def simulate(truth: np.ndarray, rate_hz: float, seed: int = 0, *, wrong_frame_ra
     P = _wobble_bones(truth, scale) if bone_wobble else truth.copy()
     rho = JITTER_RHO ** (FIT_RATE_HZ / rate_hz)
     P += _ar1(rng, (T, 15, 3), jitter * JITTER_SIGMA_M, rho, JITTER_DOF)
-    clean = P.copy()
     conf = np.ones((T, 15))
+    low = None
+    if dropout_rate > 0 or occlusion:
+        low = _low_confidence(np.random.default_rng([seed, 1]), truth, rate_hz, dropout_rate, occlusion)
+        err = _ar1(np.random.default_rng([seed, 2]), (T, 15, 3), np.full((15, 3), DROPOUT_SIGMA_M),
+                   np.full((15, 3), np.exp(-dt / DROPOUT_TAU_S)), None)
+        P = np.where(low[..., None], P + err, P)
+        conf[low] = 0.0
+    camera = np.eye(3)
+    if pitch_deg:
+        camera = Rotation.from_euler("x", pitch_deg, degrees=True).as_matrix()
+        P = P @ camera.T
+    clean = P.copy()
 
     kinds_out = ["ok"] * T
     joints_out = [np.zeros(0, dtype=np.int32) for _ in range(T)]
@@ -181,7 +229,39 @@ def simulate(truth: np.ndarray, rate_hz: float, seed: int = 0, *, wrong_frame_ra
     return SimulatedTake(P.astype(np.float32), conf.astype(np.float32), kinds_out, joints_out,
                          clean.astype(np.float32), seed,
                          dict(rate_hz=rate_hz, wrong_frame_rate=wrong_frame_rate, kinds=list(kinds),
-                              max_burst=max_burst, jitter=jitter, bone_wobble=bone_wobble))
+                              max_burst=max_burst, jitter=jitter, bone_wobble=bone_wobble,
+                              pitch_deg=pitch_deg, dropout_rate=dropout_rate, occlusion=occlusion),
+                         camera, low)
+
+
+def _low_confidence(rng: np.random.Generator, truth: np.ndarray, rate_hz: float, dropout_rate: float,
+                    occlusion: bool) -> np.ndarray:
+    """(T, 15) bool: joints the tracker reports at confidence 0 (episodes, and hidden by the torso)."""
+    T = len(truth)
+    low = np.zeros((T, 15), dtype=bool)
+    if dropout_rate > 0:
+        mean_len = 1.15 * rate_hz                      # episodes of 0.3–2 s
+        p_start = dropout_rate / mean_len
+        t = 0
+        while t < T:
+            if rng.random() < p_start:
+                n = int(rng.uniform(0.3, 2.0) * rate_hz)
+                low[t:t + n, _DROPOUT_GROUPS[rng.integers(len(_DROPOUT_GROUPS))]] = True
+                t += n
+            else:
+                t += 1
+    if occlusion:
+        # Hidden: behind the torso's front (camera z grows away from the sensor) and inside its
+        # silhouette (between the shoulders/hips sideways, between the hips and the neck).
+        body = truth[:, [J["L_SHOULDER"], J["R_SHOULDER"], J["L_HIP"], J["R_HIP"]]]
+        x0, x1 = body[..., 0].min(axis=1), body[..., 0].max(axis=1)
+        y0, y1 = body[:, 2:, 1].mean(axis=1), truth[:, J["NECK"], 1]
+        z = truth[:, J["TORSO"], 2]
+        p = truth[:, _OCCLUDABLE]
+        hidden = ((p[..., 0] > x0[:, None] + 0.03) & (p[..., 0] < x1[:, None] - 0.03)
+                  & (p[..., 1] > y0[:, None]) & (p[..., 1] < y1[:, None]) & (p[..., 2] > z[:, None] + 0.05))
+        low[:, _OCCLUDABLE] |= hidden
+    return low
 
 
 def _bone_lengths(truth: np.ndarray) -> np.ndarray:

@@ -22,6 +22,26 @@ from nodes.runtime import Node, Parameter
 from nodes.errors import UserError
 
 
+def skeleton_filter_from_params(p) -> SkeletonFilter:
+    """The /skeleton filter a node with parameters ``p`` runs (benchmarks build the same one)."""
+    return SkeletonFilter(SkeletonFilterConfig(
+        window=p.window, lag=p.lag, delta=p.delta, predict_delta=p.predict_delta, smooth=p.smooth,
+        reject_outliers=p.reject_outliers, gate_k=p.gate_k, gate_floor=p.gate_floor,
+        gate_initial=max(p.gate_initial, p.gate_floor),
+        max_rejected=p.max_rejected, confidence_threshold=p.confidence_threshold,
+        rest_delta=p.rest_delta or None, rest_speed=p.rest_speed,
+        motion_speed=max(p.motion_speed, p.rest_speed + 1e-6), rate_hz=p.rate or 30.0))
+
+
+def pose_filter_from_params(p, n_joints: int) -> PoseFilter:
+    """The /pose filter a node with parameters ``p`` runs for a rig of ``n_joints``."""
+    return PoseFilter(n_joints, PoseFilterConfig(
+        window=p.window, lag=p.lag, delta=p.delta, predict_delta=p.predict_delta, smooth=p.smooth,
+        reject_outliers=p.reject_outliers, gate_k=p.gate_k,
+        gate_floor_rad=np.radians(p.gate_floor_deg), gate_floor_m=p.gate_floor,
+        max_rejected=p.max_rejected))
+
+
 class FilterNode(Node):
     """Outlier rejection + fixed-lag smoothing of /pose/raw → /pose (or /skeleton → /skeleton/filtered)."""
 
@@ -94,12 +114,7 @@ class FilterNode(Node):
         key = (m.rig, len(m.rotations))
         if self.filter is None or self._key != key:
             self._flush()
-            p = self.params
-            self.filter = PoseFilter(len(m.rotations), PoseFilterConfig(
-                window=p.window, lag=p.lag, delta=p.delta, predict_delta=p.predict_delta, smooth=p.smooth,
-                reject_outliers=p.reject_outliers, gate_k=p.gate_k,
-                gate_floor_rad=np.radians(p.gate_floor_deg), gate_floor_m=p.gate_floor,
-                max_rejected=p.max_rejected))
+            self.filter = pose_filter_from_params(self.params, len(m.rotations))
             self._key = key
             self.clock.reset()
         self._handle(m, lambda flags: self.filter.step(m.rotations, m.root_translation, tag=m, flags=flags))
@@ -109,14 +124,7 @@ class FilterNode(Node):
             self._drop(f"joint set {m.joint_set!r} with {len(m.positions)} joints (expected {NITE15})")
             return
         if self.filter is None:
-            p = self.params
-            self.filter = SkeletonFilter(SkeletonFilterConfig(
-                window=p.window, lag=p.lag, delta=p.delta, predict_delta=p.predict_delta, smooth=p.smooth,
-                reject_outliers=p.reject_outliers, gate_k=p.gate_k, gate_floor=p.gate_floor,
-                gate_initial=max(p.gate_initial, p.gate_floor),
-                max_rejected=p.max_rejected, confidence_threshold=p.confidence_threshold,
-                rest_delta=p.rest_delta or None, rest_speed=p.rest_speed,
-                motion_speed=max(p.motion_speed, p.rest_speed + 1e-6), rate_hz=p.rate or 30.0))
+            self.filter = skeleton_filter_from_params(self.params)
         self._handle(m, lambda flags: self.filter.step(m.positions, m.confidence, tag=m, flags=flags))
 
     # ------------------------------------------------------------------ shared path

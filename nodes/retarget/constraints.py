@@ -7,6 +7,9 @@
   shoulder half-width, which would also contain hands resting on the belly or hanging by the
   thighs; NiTE joints sit at the skeleton's centre, ~0.1 m inside the body surface, so the
   defaults (0.75, 0.55) ≈ (0.13 m, 0.10 m) for an adult keep exactly the hands that are inside.
+* **Legs**: a capsule around each thigh (hip→knee), radius ``thigh × s`` with ``s`` the hip
+  half-width; a hand inside it is pushed out radially from the thigh's axis (a hand resting on the
+  thigh stays on its surface, not in it). The demo's first frame had the right hand in the thigh.
 * **Joint limits**: a cone per joint (elbow, knee, neck) around a centre direction in the parent
   frame; a bone outside it is turned back onto the cone by the minimal rotation.
 """
@@ -22,6 +25,8 @@ from .rotations import any_perpendicular, cross, min_rotation
 
 HANDS = (NITE["L_HAND"], NITE["R_HAND"])
 TORSO_LATERAL, TORSO_DEPTH, TORSO_BOTTOM = 0.75, 0.55, 0.25
+THIGH_RADIUS = 0.6
+_THIGHS = ((NITE["L_HIP"], NITE["L_KNEE"]), (NITE["R_HIP"], NITE["R_KNEE"]))
 
 
 def _torso_coords(P: np.ndarray, points: np.ndarray, lateral: float, depth: float):
@@ -50,6 +55,48 @@ def _torso_coords(P: np.ndarray, points: np.ndarray, lateral: float, depth: floa
 def hands_inside_torso(P: np.ndarray, lateral: float = TORSO_LATERAL, depth: float = TORSO_DEPTH) -> np.ndarray:
     """(2,) bool: is the left / right hand inside the torso cylinder of the points ``P`` (16, 3)?"""
     return _torso_coords(P, P[list(HANDS)], lateral, depth)[0]
+
+
+def _thigh_coords(P: np.ndarray, radius: float):
+    """Per hand and thigh (2, 2): inside mask, the closest axis point, the radial offset, the radius."""
+    hands = P[list(HANDS)]
+    half = 0.5 * float(np.linalg.norm(P[NITE["L_HIP"]] - P[NITE["R_HIP"]]))
+    r = radius * half
+    a = np.array([P[h] for h, _ in _THIGHS])
+    axis = np.array([P[k] for _, k in _THIGHS]) - a
+    length2 = np.maximum((axis * axis).sum(axis=1), 1e-12)
+    rel = hands[:, None, :] - a[None]
+    t = np.clip((rel * axis[None]).sum(axis=2) / length2[None], 0.0, 1.0)
+    closest = a[None] + t[..., None] * axis[None]
+    radial = hands[:, None, :] - closest
+    dist2 = (radial * radial).sum(axis=2)
+    inside = (dist2 < r * r) & (half > 1e-3)
+    return inside, closest, radial, dist2, r
+
+
+def hands_inside_body(P: np.ndarray, lateral: float = TORSO_LATERAL, depth: float = TORSO_DEPTH,
+                      thigh: float = THIGH_RADIUS) -> np.ndarray:
+    """(2,) bool: is the left / right hand inside the torso cylinder or a thigh capsule of ``P``?"""
+    return hands_inside_torso(P, lateral, depth) | _thigh_coords(P, thigh)[0].any(axis=1)
+
+
+def push_hands_out_of_legs(P: np.ndarray, thigh: float = THIGH_RADIUS, margin: float = 1.0
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """Copy of ``P`` with hands inside a thigh capsule moved radially onto its surface; (2,) mask."""
+    inside, closest, radial, dist2, r = _thigh_coords(P, thigh)
+    moved = inside.any(axis=1)
+    if not moved.any():
+        return P, moved
+    out = P.copy()
+    for k, j in enumerate(HANDS):
+        for leg in np.flatnonzero(inside[k]):
+            d = out[j] - closest[k, leg]
+            n = float(np.sqrt(d @ d))
+            if n < 1e-9:        # on the axis: push sideways, away from the other thigh
+                d = P[_THIGHS[leg][0]] - P[_THIGHS[1 - leg][0]]
+                n = float(np.sqrt(d @ d))
+            out[j] = closest[k, leg] + d * (r * (margin + 1e-6) / max(n, 1e-9))
+    return out, moved
 
 
 def push_hands_out_of_torso(P: np.ndarray, lateral: float = TORSO_LATERAL, depth: float = TORSO_DEPTH,

@@ -23,6 +23,26 @@ from nodes.runtime import Node, Parameter, UserError
 from nodes.paths import resolve
 
 
+def retargeter_from_params(p, rig, where: str = "retarget") -> Retargeter:
+    """The :class:`Retargeter` a node with parameters ``p`` runs (benchmarks build the same one)."""
+    up = p.camera_up
+    if (len(up) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in up)
+            or not 0 < float(np.linalg.norm(up)) < math.inf):
+        raise UserError(f"{where}: parameter 'camera_up': expected 3 numbers, not all zero, got {up!r}")
+    floor = None
+    if p.floor_height != "auto":
+        try:
+            floor = float(p.floor_height)
+        except ValueError:
+            floor = math.nan
+        if not math.isfinite(floor):
+            raise UserError(f"{where}: parameter 'floor_height': expected auto or metres, got {p.floor_height!r}")
+    return Retargeter(
+        rig, p.method, camera_up=[float(v) for v in up], contact_fix=p.contact_fix,
+        hand_constraint=p.hand_constraint, joint_limits=p.joint_limits, min_confidence=p.min_confidence,
+        low_confidence=p.low_confidence, floor_height=floor)
+
+
 class RetargetNode(Node):
     """Turns 15 joint positions into the joint rotations of a character rig (paper §2.1)."""
 
@@ -46,24 +66,8 @@ class RetargetNode(Node):
 
     def setup(self) -> None:
         p = self.params
-        up = p.camera_up
-        if (len(up) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in up)
-                or not 0 < float(np.linalg.norm(up)) < math.inf):
-            raise UserError(f"node '{self.name}': parameter 'camera_up': expected 3 numbers, not all zero, got {up!r}")
-        floor = None
-        if p.floor_height != "auto":
-            try:
-                floor = float(p.floor_height)
-            except ValueError:
-                floor = math.nan
-            if not math.isfinite(floor):
-                raise UserError(f"node '{self.name}': parameter 'floor_height': expected auto or metres, "
-                                f"got {p.floor_height!r}")
         self.rig = load_rig(resolve(p.rig, "rig file"))
-        self.retargeter = Retargeter(
-            self.rig, p.method, camera_up=[float(v) for v in up], contact_fix=p.contact_fix,
-            hand_constraint=p.hand_constraint, joint_limits=p.joint_limits, min_confidence=p.min_confidence,
-            low_confidence=p.low_confidence, floor_height=floor)
+        self.retargeter = retargeter_from_params(p, self.rig, f"node '{self.name}'")
         self.pub = self.publisher("/pose/raw", msg.Pose)
         self.rig_pub = self.publisher("/rig", msg.Rig, latched=True)
         self.rig_pub.publish(self.rig.to_message())

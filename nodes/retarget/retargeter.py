@@ -117,7 +117,7 @@ class Retargeter:
 
     # ----------------------------------------------------------------------------------------
     def step(self, positions: np.ndarray, confidence: np.ndarray | None = None,
-             stamp: float | None = None) -> RetargetResult:
+             stamp: float | None = None, joint_flags: np.ndarray | None = None) -> RetargetResult:
         dt = 1.0 / 30.0
         if stamp is not None and np.isfinite(stamp):
             if self._last_stamp is not None:

@@ -51,10 +51,9 @@ def signed_angle_about(axis: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.nda
 
 
 def _bvh_names(clip: BvhClip, side: str) -> tuple[str, str, str]:
-    full = "Left" if side == "L" else "Right"
-    if f"{full}Arm" in clip.joint_names:
-        return f"{full}Arm", f"{full}ForeArm", f"{full}Hand"
-    return f"{full}Shoulder", f"{full}Elbow", f"{full}Wrist"
+    from nodes.bag.bvh import _RIG_STYLES, rig_style
+    names = _RIG_STYLES[rig_style(clip.joint_names)]
+    return names[f"{side}_SHOULDER"], names[f"{side}_ELBOW"], names[f"{side}_HAND"]
 
 
 def bvh_elbow_axis(clip: BvhClip, side: str) -> np.ndarray:
@@ -78,15 +77,18 @@ def bvh_elbow_axis(clip: BvhClip, side: str) -> np.ndarray:
     return axis * sign
 
 
-def arm_twist_errors(rig: Rig, results, clip: BvhClip, C: np.ndarray, side: str) -> dict[str, np.ndarray]:
+def arm_twist_errors(rig: Rig, results, clip: BvhClip, C: np.ndarray, side: str,
+                     rotations_camera: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Signed twist error (deg, per frame) of the character's upper arm and forearm against the
     BVH's own rotations. The twist marker is the elbow's hinge axis: the BVH's (fitted from its
     elbow rotations) carried by its upper-arm / forearm rotations, against the rig's rest bend
     normal carried by the retargeted rotations. CMU skeletons put forearm pronation into the
     wrist joint: ``pronation`` measures the hand's twist about the forearm, which 15 joint
-    positions cannot see."""
+    positions cannot see. ``rotations_camera``: the BVH's camera-frame rotations for the frames of
+    ``results`` (default: every frame of the clip)."""
     upper, fore, hand = _bvh_names(clip, side)
-    rot = np.einsum("ij,tkjl->tkil", C, bvh_global_rotations_camera(clip))
+    rot = np.einsum("ij,tkjl->tkil", C, bvh_global_rotations_camera(clip) if rotations_camera is None
+                    else rotations_camera)
     axis = bvh_elbow_axis(clip, side)
     fore_rest = clip.offsets[clip.index(_bvh_names(clip, side)[2])]
     fore_rest = fore_rest / np.linalg.norm(fore_rest)
