@@ -1,5 +1,5 @@
 # The demo: a recorded take drives the MakeHuman character; no camera and no display needed.
-# replay -> clean (filter on /skeleton) -> retarget -> filter (/pose check) -> skin -> viewer
+# replay -> clean (filter on /skeleton) -> retarget -> skin -> viewer
 #   depthpuppet launch launch/demo.yaml                       # frames + viewer.gif in out/demo/
 #   depthpuppet launch launch/demo.yaml out:=/tmp/frames lag:=0 loop:=true
 # The take (launch/demo_take.mcap) is CMU mocap clip 131_01 through the bag importer's sensor
@@ -31,11 +31,9 @@ nodes:
   - name: retarget
     node: retarget
     params: {rig: $(arg rig)}
-    remap: {/skeleton: /skeleton/filtered}
-  # /pose/raw -> /pose: a last check on rotations, no added delay
-  - name: filter
-    node: filter
-    params: {lag: 0, smooth: false}
+    # no /pose/raw check after it: on clean motion it flagged ~7 % of frames and cost fidelity
+    # (tests/benchmarks/bench_chain.py); the cleaned /skeleton is what the retarget trusts
+    remap: {/skeleton: /skeleton/filtered, /pose/raw: /pose}
   - name: skin
     node: skin
     params: {rig: $(arg rig), skinning: $(arg skinning)}

@@ -1,11 +1,11 @@
-# The graph fed from a bag instead of the sensor: replay -> retarget -> filter -> skin.
+# The graph fed from a bag instead of the sensor: replay -> clean (filter) -> retarget -> skin.
 #   depthpuppet launch launch/replay.yaml bag:=take.mcap
 #   depthpuppet launch launch/replay.yaml bag:=take.mcap rate:=0.5 loop:=true
 #   depthpuppet launch launch/replay.yaml bag:=take.mcap fast:=true        # offline, as fast as skin keeps up
 # In fast mode the replay paces itself on /mesh (the last stage's output carries the source stamp), so
 # no stage drops a frame; see nodes/bag/replay_node.py. Playing starts once the nodes in `wait` run.
 # To record the result from the first frame, include launch/logging.yaml and wait for it too:
-#   include: [{file: launch/replay.yaml, args: {bag: take.mcap, wait: "[clean, retarget, filter, skin, recorder]"}},
+#   include: [{file: launch/replay.yaml, args: {bag: take.mcap, wait: "[clean, retarget, skin, recorder]"}},
 #             {file: launch/logging.yaml, args: {take: out/processed.mcap}}]
 args:
   bag: {description: "bag to play (depthpuppet bag record / bag import)"}
@@ -15,7 +15,7 @@ args:
   loop: {default: false, description: "play the bag again and again"}
   start: {default: 0.0, description: "skip the first START seconds of the bag"}
   fast: {default: false, description: "offline: as fast as the graph consumes, without loss"}
-  wait: {default: "[clean, retarget, filter, skin]", description: "nodes to wait for before playing (add recorder with logging.yaml)"}
+  wait: {default: "[clean, retarget, skin]", description: "nodes to wait for before playing (add recorder with logging.yaml)"}
 nodes:
   - name: source
     node: replay
@@ -30,11 +30,9 @@ nodes:
   - name: retarget
     node: retarget
     params: {rig: $(arg rig)}
-    remap: {/skeleton: /skeleton/filtered}
-  # /pose/raw -> /pose: a last check on rotations (invalid or outlying poses), no added delay
-  - name: filter
-    node: filter
-    params: {lag: 0, smooth: false}
+    # no /pose/raw check after it: on clean motion it flagged ~7 % of frames and cost fidelity
+    # (tests/benchmarks/bench_chain.py); the cleaned /skeleton is what the retarget trusts
+    remap: {/skeleton: /skeleton/filtered, /pose/raw: /pose}
   - name: skin
     node: skin
     params: {rig: $(arg rig)}

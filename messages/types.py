@@ -37,11 +37,14 @@ ColorImage = declare("ColorImage", 1, [
     Scalar("frame_id", "str", "camera"),
 ], doc="A colour frame from the sensor.")
 
-Skeleton = declare("Skeleton", 1, [
+Skeleton = declare("Skeleton", 2, [
     Scalar("joint_set", "str", "nite15", doc="see messages.joint_sets"),
     Scalar("user_id", "int", 0),
     Array("positions", "float32", ("N", 3), doc="metres, camera frame (messages.joint_sets)"),
     Array("confidence", "float32", ("N",), doc="0..1 per joint"),
+    Array("joint_flags", "uint8", ("N",), optional=True,
+          doc="FLAG_* per joint: what a filter did (rejected = FLAG_OUTLIER, FLAG_PREDICTED, "
+              "FLAG_LOW_CONFIDENCE); absent = nothing (sensors, importers). v2; v1 had no flags"),
 ], doc="Joint positions of one tracked user.")
 
 FrameLabel = declare("FrameLabel", 1, [

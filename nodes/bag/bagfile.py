@@ -228,6 +228,23 @@ class ChannelInfo:
     schema: dict
 
 
+def _bump_version(frames: list, version: int) -> list:
+    """The same wire frames with the header's type version set to ``version`` (arrays untouched)."""
+    header = bytes(frames[0])
+    prefix = list(msg.wire.PREFIX.unpack_from(header))
+    doc = json.loads(header[msg.wire.PREFIX.size:])
+    doc["version"] = version
+    text = json.dumps(doc, separators=(",", ":")).encode()
+    prefix[-1] = len(text)
+    return [msg.wire.PREFIX.pack(*prefix) + text, *frames[1:]]
+
+
+#: Reading older bags: (type, stored version) → a function from its wire frames to the current
+#: version's. Skeleton v1 → v2: v2 only adds the optional ``joint_flags``, so a v1 record is a v2
+#: record without them (messages/WIRE.md, "Versions").
+MIGRATIONS = {("Skeleton", 1): lambda frames: _bump_version(frames, 2)}
+
+
 @dataclass
 class BagMessage:
     """One stored message: where it came from, when, and its wire frames (views, no copy)."""
@@ -332,6 +349,9 @@ class BagReader:
             raise self._fail(pos, f"schema {schema.name!r} is not JSON") from None
         if schema.name not in msg.TYPES:
             raise self._fail(pos, f"channel {ch.topic!r}: unknown message type {schema.name!r}")
+        if (schema.name, schema_doc.get("version")) in MIGRATIONS:
+            schema_doc = {**schema_doc, "migrated_from": schema_doc.get("version"),
+                          "version": msg.TYPES[schema.name].spec.version}
         if schema_doc.get("version") != msg.TYPES[schema.name].spec.version:
             raise self._fail(pos, f"channel {ch.topic!r}: {schema.name} version {schema_doc.get('version')}, "
                                   f"this program reads version {msg.TYPES[schema.name].spec.version}")
@@ -382,5 +402,8 @@ class BagReader:
                             frames = unpack_frames(rec.data)
                         except ValueError as e:
                             raise self._fail(pos, f"message on {ch.topic!r}: {e}") from None
+                        old = ch.schema.get("migrated_from")
+                        if old is not None:
+                            frames = MIGRATIONS[(ch.type_name, old)](frames)
                         yield BagMessage(ch.topic, ch.type_name, rec.log_time * 1e-9, rec.publish_time * 1e-9,
                                          rec.sequence, ch.latched, frames)

@@ -1,9 +1,10 @@
 """Filter node: reject wrong frames and smooth joint streams with a small, fixed lag (paper §2.3).
 
-``input: pose`` (default) filters ``/pose/raw`` → ``/pose`` (rotations in a local chart, root
-translation); ``input: skeleton`` filters ``/skeleton`` → ``/skeleton/filtered`` (positions, with
-limb-swap and bone-length checks) so that a second instance can clean the sensor stream before
-retarget. Remap the topics to chain instances differently. The output of frame *t* is published
+``input: skeleton`` (default, what the shipped graphs run: ``node: filter`` with no parameters is
+their ``clean`` node) filters ``/skeleton`` → ``/skeleton/filtered`` (positions, with limb-swap and
+bone-length checks, per-joint flags in Skeleton v2's ``joint_flags``) before retarget, where wrong
+frames are easiest to see; ``input: pose`` filters ``/pose/raw`` → ``/pose`` (rotations in a local
+chart, root translation) for graphs that want to filter rotations instead. Remap the topics to chain instances differently. The output of frame *t* is published
 when frame *t + lag* arrives, with frame *t*'s stamp. The math is in :mod:`nodes.filter`.
 """
 
@@ -46,7 +47,7 @@ class FilterNode(Node):
     """Outlier rejection + fixed-lag smoothing of /pose/raw → /pose (or /skeleton → /skeleton/filtered)."""
 
     parameters = [
-        Parameter("input", str, "pose", choices=("pose", "skeleton"),
+        Parameter("input", str, "skeleton", choices=("pose", "skeleton"),
                   description="pose: /pose/raw → /pose; skeleton: /skeleton → /skeleton/filtered"),
         Parameter("window", int, 15, range=(3, 301), description="smoothing window W (frames)"),
         Parameter("lag", int, 4, range=(0, 300), description="frames of delay L (< window); 0 = no delay"),
@@ -166,9 +167,10 @@ class FilterNode(Node):
         else:
             predicted = (out.joint_flags & msg.FLAG_PREDICTED).astype(bool)
             conf = np.where(predicted, self.params.predicted_confidence, src.confidence).astype(np.float32)
+            jf = out.joint_flags if src.joint_flags is None else out.joint_flags | src.joint_flags
             self.pub.publish(msg.Skeleton(joint_set=src.joint_set, user_id=src.user_id,
                                           positions=out.positions.astype(np.float32), confidence=conf,
-                                          stamp=src.stamp))
+                                          joint_flags=jf.astype(np.uint8), stamp=src.stamp))
         self.counts["published"] += 1
         self.counts["predicted_joints"] += int((out.joint_flags & msg.FLAG_PREDICTED).astype(bool).sum())
         self._update_diagnostics()

@@ -99,6 +99,14 @@ def push_hands_out_of_legs(P: np.ndarray, thigh: float = THIGH_RADIUS, margin: f
     return out, moved
 
 
+def push_hands_out_of_body(P: np.ndarray, lateral: float = TORSO_LATERAL, depth: float = TORSO_DEPTH,
+                           thigh: float = THIGH_RADIUS, margin: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Hands pushed out of the torso, then out of the thighs; (2,) mask of hands moved."""
+    out, a = push_hands_out_of_torso(P, lateral, depth, margin)
+    out, b = push_hands_out_of_legs(out, thigh, margin)
+    return out, a | b
+
+
 def push_hands_out_of_torso(P: np.ndarray, lateral: float = TORSO_LATERAL, depth: float = TORSO_DEPTH,
                             margin: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Copy of ``P`` with hands inside the torso moved radially onto its surface (times

@@ -2,10 +2,13 @@
 
 A joint is *invalid* when its position is not finite, absurdly far (> ``max_range`` m) or the
 whole frame is zeros (a tracker's "lost" frame); it is *low-confidence* below ``min_confidence``.
-Policy for both: ``predict`` — constant velocity from the last good values for at most
-``predict_s`` seconds, then hold; ``hold`` — the last good value; ``use`` (low confidence only) —
-keep the sensor's value (NiTE already predicts joints it reports at confidence 0). Flags per
-sensor point use ``messages.FLAG_*``.
+Invalid joints are predicted — constant velocity from the last good values for at most
+``predict_s`` seconds — then held: nothing better is known. Low-confidence joints, by ``policy``:
+``follow`` (default) — follow the sensor's value with a little more smoothing (an exponential
+filter of time constant ``follow_tau`` s): trackers keep moving the joints they report at
+confidence 0 (NiTE predicts them; CAD-60's move 12 mm/frame median), so a hold would freeze a
+foot the performer keeps walking on; ``use`` — the sensor's value as it is; ``predict`` / ``hold``
+— as for invalid joints. Flags per sensor point use ``messages.FLAG_*``.
 """
 
 from __future__ import annotations
@@ -14,15 +17,16 @@ import numpy as np
 
 import messages as msg
 
-POLICIES = ("predict", "hold", "use")
+POLICIES = ("follow", "predict", "hold", "use")
 
 
 class InputGuard:
-    def __init__(self, n: int = 15, min_confidence: float = 0.5, policy: str = "predict",
-                 predict_s: float = 0.25, max_range: float = 20.0):
+    def __init__(self, n: int = 15, min_confidence: float = 0.5, policy: str = "follow",
+                 predict_s: float = 0.25, max_range: float = 20.0, follow_tau: float = 0.05):
         if policy not in POLICIES:
             raise ValueError(f"policy: expected one of {POLICIES}, got {policy!r}")
         self.min_confidence, self.policy = min_confidence, policy
+        self.follow_tau = follow_tau
         self.predict_s, self.max_range = predict_s, max_range
         self.last = np.full((n, 3), np.nan)
         self.velocity = np.zeros((n, 3))
@@ -74,7 +78,13 @@ class InputGuard:
             conf = np.asarray(confidence, dtype=np.float64)
             low = ~(conf >= self.min_confidence)      # NaN confidence counts as low
             flags[valid & low] |= msg.FLAG_LOW_CONFIDENCE
-            if self.policy != "use":
+            if self.policy == "follow":
+                follow = valid & low & np.isfinite(self.last).all(axis=1) & (self.age + dt <= 2.5 * dt)
+                if follow.any():
+                    a = 1.0 - np.exp(-dt / self.follow_tau)
+                    P = P.copy()
+                    P[follow] = self.last[follow] + a * (P[follow] - self.last[follow])
+            elif self.policy != "use":
                 good &= ~low
         out = P.copy()
         self.age += dt                                # seconds since each joint's last good value
@@ -88,7 +98,7 @@ class InputGuard:
         if bad.any():
             known = bad & np.isfinite(self.last).all(axis=1)
             horizon = np.minimum(self.age, self.predict_s)
-            if self.policy == "predict":
+            if self.policy in ("predict", "follow"):
                 out[known] = self.last[known] + self.velocity[known] * horizon[known, None]
                 flags[known & (self.age <= self.predict_s)] |= msg.FLAG_PREDICTED
                 flags[known & (self.age > self.predict_s)] |= msg.FLAG_HELD

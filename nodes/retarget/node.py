@@ -26,7 +26,9 @@ from nodes.paths import resolve
 def retargeter_from_params(p, rig, where: str = "retarget") -> Retargeter:
     """The :class:`Retargeter` a node with parameters ``p`` runs (benchmarks build the same one)."""
     up = p.camera_up
-    if (len(up) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in up)
+    if up == []:
+        up = None
+    elif (len(up) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in up)
             or not 0 < float(np.linalg.norm(up)) < math.inf):
         raise UserError(f"{where}: parameter 'camera_up': expected 3 numbers, not all zero, got {up!r}")
     floor = None
@@ -38,7 +40,7 @@ def retargeter_from_params(p, rig, where: str = "retarget") -> Retargeter:
         if not math.isfinite(floor):
             raise UserError(f"{where}: parameter 'floor_height': expected auto or metres, got {p.floor_height!r}")
     return Retargeter(
-        rig, p.method, camera_up=[float(v) for v in up], contact_fix=p.contact_fix,
+        rig, p.method, camera_up=None if up is None else [float(v) for v in up], contact_fix=p.contact_fix,
         hand_constraint=p.hand_constraint, joint_limits=p.joint_limits, min_confidence=p.min_confidence,
         low_confidence=p.low_confidence, floor_height=floor)
 
@@ -56,10 +58,12 @@ class RetargetNode(Node):
         Parameter("joint_limits", bool, True, description="elbow/knee/neck limit cones"),
         Parameter("min_confidence", float, 0.5, range=(0.0, 1.0),
                   description="joints below this sensor confidence are treated as low-confidence"),
-        Parameter("low_confidence", str, "predict", choices=POLICIES,
-                  description="what to do with low-confidence joints: predict (constant velocity, "
-                              "then hold), hold, or use the sensor's value (flagged either way)"),
-        Parameter("camera_up", list, [0.0, 1.0, 0.0], description="the up direction in the camera frame"),
+        Parameter("low_confidence", str, "follow", choices=POLICIES,
+                  description="what to do with low-confidence joints: follow the sensor's value with "
+                              "more smoothing, predict (constant velocity, then hold), hold, or use the "
+                              "sensor's value (flagged either way)"),
+        Parameter("camera_up", list, [], description="the up direction in the camera frame; [] = estimate it "
+                  "(from /floor when published, else from the skeleton over time)"),
         Parameter("floor_height", str, "auto",
                   description="camera-frame height of the floor in metres, or auto (estimated from the feet)"),
     ]
@@ -72,6 +76,15 @@ class RetargetNode(Node):
         self.rig_pub = self.publisher("/rig", msg.Rig, latched=True)
         self.rig_pub.publish(self.rig.to_message())
         self.subscribe("/skeleton", msg.Skeleton, self.on_skeleton, queue=100)
+        # The floor: a measured one (/floor from depth) wins; else the retarget's own estimate from
+        # the skeleton, published on /floor (source "skeleton", latched) until a measured one
+        # appears, and always in /diagnostics ("floor"). A camera_up parameter fixes it.
+        self.measured_floor = False
+        self.floor_pub = None
+        if self.retargeter.estimate_up:
+            self.floor_pub = self.publisher("/floor", msg.FloorPlane, latched=True)
+            self.subscribe("/floor", msg.FloorPlane, self.on_floor, queue="latest")
+        self._published_up = None
         self.dropped = 0
         self.flagged = 0
         self.diagnostics_extra.update(rig=self.rig.name, method=p.method, dropped=0, flagged_frames=0)
@@ -85,8 +98,36 @@ class RetargetNode(Node):
                 self.log.warning("dropped %d skeleton(s): joint set %r with %d joints; expected %s (%d joints)",
                                  self.dropped, m.joint_set, len(m.positions), NITE15, len(NITE15_JOINTS))
             return
-        result = self.retargeter.step(m.positions, m.confidence, m.stamp)
+        result = self.retargeter.step(m.positions, m.confidence, m.stamp, joint_flags=m.joint_flags)
         if result.flags & (msg.FLAG_INVALID_INPUT | msg.FLAG_HELD):
             self.flagged += 1
             self.diagnostics_extra["flagged_frames"] = self.flagged
         self.pub.publish(result.to_message(self.rig.name, m.stamp))
+        if self.floor_pub is not None:
+            self._report_floor(m.stamp)
+
+    def on_floor(self, m: msg.FloorPlane) -> None:
+        if m.source == "skeleton" or m.confidence <= 0:     # our own estimate, or no estimate yet
+            return
+        n = np.asarray(m.normal, dtype=np.float64)
+        if not (np.isfinite(n).all() and np.linalg.norm(n) > 0.5 and math.isfinite(m.offset)):
+            self.log.warning("ignored a /floor with normal %s, offset %s", n.tolist(), m.offset)
+            return
+        self.retargeter.set_floor(n, m.offset, source=m.source or "measured")
+        self.measured_floor = True
+        self._report_floor(m.stamp)
+
+    def _report_floor(self, stamp: float) -> None:
+        normal, offset, conf, source = self.retargeter.floor_plane
+        tilt = float(np.degrees(np.arctan2(-normal[2], normal[1])))
+        self.diagnostics_extra["floor"] = {"normal": [round(float(v), 4) for v in normal],
+                                           "offset": None if not math.isfinite(offset) else round(offset, 4),
+                                           "confidence": round(float(conf), 2), "source": source,
+                                           "pitch_deg": round(tilt, 2)}
+        if self.measured_floor or not math.isfinite(offset):
+            return
+        key = (tuple(np.round(normal, 4)), round(offset, 3))
+        if key != self._published_up:              # latched: re-published when it changes
+            self._published_up = key
+            self.floor_pub.publish(msg.FloorPlane(normal=normal.astype(np.float32), offset=float(offset),
+                                                  confidence=float(conf), source="skeleton", stamp=stamp))

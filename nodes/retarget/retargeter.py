@@ -23,16 +23,22 @@ from nodes.rig.forward_kinematics import Kinematics, matrices_to_quaternions
 from nodes.rig import Rig
 
 from .rotations import min_rotation
-from .constraints import TORSO_DEPTH, TORSO_LATERAL, apply_joint_limits, limit_table, push_hands_out_of_torso
+from .constraints import (THIGH_RADIUS, TORSO_DEPTH, TORSO_LATERAL, apply_joint_limits, limit_table,
+                          push_hands_out_of_body)
+from .floor_estimate import FloorEstimator
 from .foot_contact import FootContact
 from .input_guard import InputGuard
-from .plan import PELVIS, build_plan
+from .plan import PELVIS, build_plan, camera_to_character
 from .solve import SolverState, solve_absolute, solve_paper
 
 METHODS = ("absolute", "paper")
 _FEET = (NITE["L_FOOT"], NITE["R_FOOT"])
 _LEG_FROM = np.array([NITE["L_HIP"], NITE["L_KNEE"], NITE["R_HIP"], NITE["R_KNEE"]])
 _LEG_TO = np.array([NITE["L_KNEE"], NITE["L_FOOT"], NITE["R_KNEE"], NITE["R_FOOT"]])
+#: Upstream (filter) joint flags passed on; a foot with any of _NOT_MEASURED is never planted.
+_UPSTREAM = np.uint8(msg.FLAG_PREDICTED | msg.FLAG_OUTLIER | msg.FLAG_LOW_CONFIDENCE | msg.FLAG_HELD
+                     | msg.FLAG_INVALID_INPUT)
+_NOT_MEASURED = np.uint8(msg.FLAG_PREDICTED | msg.FLAG_HELD | msg.FLAG_INVALID_INPUT)
 
 
 @dataclass
@@ -55,21 +61,30 @@ class RetargetResult:
 class Retargeter:
     """Stateful per-frame retarget of NiTE-15 joint positions (camera frame, metres) onto a rig."""
 
-    def __init__(self, rig: Rig, method: str = "absolute", *, camera_up=(0.0, 1.0, 0.0),
+    def __init__(self, rig: Rig, method: str = "absolute", *, camera_up=None,
                  contact_fix: bool = True, hand_constraint: bool = True, joint_limits: bool = True,
-                 min_confidence: float = 0.5, low_confidence: str = "predict",
+                 min_confidence: float = 0.5, low_confidence: str = "follow",
                  floor_height: float | None = None, ankle_height: float = 0.08,
-                 torso_lateral: float = TORSO_LATERAL, torso_depth: float = TORSO_DEPTH):
+                 torso_lateral: float = TORSO_LATERAL, torso_depth: float = TORSO_DEPTH,
+                 thigh_radius: float = THIGH_RADIUS):
+        """``camera_up``: None estimates the camera's up and the floor from the skeleton over
+        time (:mod:`floor_estimate`; :meth:`set_floor` takes a measured one, e.g. from depth);
+        a direction fixes it."""
         if method not in METHODS:
             raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
         self.rig, self.method = rig, method
-        self.plan = build_plan(rig, camera_up, limits=joint_limits)
+        self.estimate_up = camera_up is None
+        up0 = (0.0, 1.0, 0.0) if camera_up is None else camera_up
+        self.plan = build_plan(rig, up0, limits=joint_limits)
         self._limits = limit_table(self.plan.limits)
         self._kin = Kinematics(rig.parents, rig.rest_positions)
-        self.up_cam = np.asarray(camera_up, dtype=np.float64) / np.linalg.norm(camera_up)
+        self.up_cam = np.asarray(up0, dtype=np.float64) / np.linalg.norm(up0)
+        self.floor = FloorEstimator(self.up_cam)
+        self.floor_source = "estimate" if self.estimate_up else "parameter"
         self.contact_fix, self.hand_constraint = contact_fix, hand_constraint
         self.floor_height, self.ankle_height = floor_height, ankle_height
         self.torso = (torso_lateral, torso_depth)
+        self.thigh_radius = thigh_radius
         self.guard = InputGuard(15, min_confidence, low_confidence)
         self.state = SolverState(self.plan)
         self.contact = FootContact()
@@ -107,6 +122,8 @@ class Retargeter:
         self.guard.reset()
         self.state.reset()
         self.contact.reset()
+        if self.floor_source == "estimate":
+            self.floor.reset()
         self._last_stamp = None
         self._last_quat = None
         self._last_result: RetargetResult | None = None
@@ -114,6 +131,9 @@ class Retargeter:
         self._leg = None
         self._ankle_hist = np.full(240, np.nan)
         self._ankle_n = 0
+        self._feet_measured = np.ones(2, dtype=bool)
+        if not hasattr(self, "_fixed_ankle_level"):
+            self._fixed_ankle_level = None
 
     # ----------------------------------------------------------------------------------------
     def step(self, positions: np.ndarray, confidence: np.ndarray | None = None,
@@ -128,8 +148,15 @@ class Retargeter:
             self._last_stamp = stamp
         self._dt = dt
         P15, pflags, usable = self.guard(positions, confidence, dt)
+        if joint_flags is not None:                   # what the upstream filter did, passed on
+            pflags = pflags | (np.asarray(joint_flags, dtype=np.uint8) & _UPSTREAM)
         if not usable:
             return self._held(pflags)
+        feet_measured = (pflags[list(_FEET)] & _NOT_MEASURED) == 0
+        trusted_feet = feet_measured & ((pflags[list(_FEET)] & msg.FLAG_LOW_CONFIDENCE) == 0)
+        if self.floor_source == "estimate" and self.floor.update(P15, trusted_feet, dt):
+            self._set_up(self.floor.up)
+        self._feet_measured = feet_measured
         plan = self.plan
         P = np.empty((16, 3))
         P[:15] = P15
@@ -140,13 +167,14 @@ class Retargeter:
         Pc = P @ plan.C.T
         pushed = np.zeros(2, dtype=bool)
 
-        twist_before = self.state.twist.copy()
+        twist_before, seen_before = self.state.twist.copy(), self.state.seen.copy()
         L, G, pos, constrained = self._solve(Pc, dt)
         if self.hand_constraint:
             # The character has its own proportions: its hands can end up inside its torso even
             # when the performer's were outside. Push them out on the character and re-solve.
             lm = self._landmarks(G, pos)
-            lm_out, inside = push_hands_out_of_torso(lm, *self.torso)
+            body = (*self.torso, self.thigh_radius)
+            lm_out, inside = push_hands_out_of_body(lm, *body)
             if inside.any():
                 hands, elbows = [NITE["L_HAND"], NITE["R_HAND"]], [NITE["L_ELBOW"], NITE["R_ELBOW"]]
                 fore = np.linalg.norm(lm[hands] - lm[elbows], axis=1)
@@ -154,7 +182,7 @@ class Retargeter:
                     d = lm_out[hands] - lm[elbows]
                     lm_out[hands] = lm[elbows] + fore[:, None] * d / np.maximum(
                         np.linalg.norm(d, axis=1), 1e-9)[:, None]
-                    lm_out, again = push_hands_out_of_torso(lm_out, *self.torso, margin=1.02)
+                    lm_out, again = push_hands_out_of_body(lm_out, *body, margin=1.02)
                     if not again.any():
                         break
                 Pc = Pc.copy()
@@ -164,13 +192,19 @@ class Retargeter:
                         Pc[j] = Pc[e] + np.linalg.norm(Pc[j] - Pc[e]) * d / max(np.linalg.norm(d), 1e-9)
                         flags16[j] |= msg.FLAG_CONSTRAINED
                 self.state.twist[:] = twist_before
+                self.state.seen[:] = seen_before
                 L, G, pos, constrained = self._solve(Pc, dt)
                 pushed |= inside
 
         translation, contact = self._root_translation(P, G, pos)
         pos += translation
-        if contact.any():
-            self._pin_feet(L, G, pos, contact)
+        if self.contact_fix:
+            c = self._foot_carrier
+            feet_char = pos[c] + (G[c] @ self._foot_offset[:, :, None])[..., 0]
+            targets, active = self.contact.targets(feet_char, self.horizontal)
+            contact = self.contact.planted.copy()
+            if active.any():
+                self._pin_feet(L, G, pos, targets, active, feet_char)
 
         quat = matrices_to_quaternions(L)
         if self._last_quat is not None:               # keep quaternion signs continuous
@@ -219,16 +253,16 @@ class Retargeter:
         c = self._lm_carrier
         return pos[c] + np.einsum("nij,nj->ni", G[c], self._lm_offset)
 
-    def _pin_feet(self, L: np.ndarray, G: np.ndarray, pos: np.ndarray, contact: np.ndarray) -> None:
-        """Two-bone IK (in place) for planted feet the root shift could not pin (double support
-        with a stride that differs from the performer's): thigh and shin turn in their bend plane
-        so the ankle lands horizontally on its anchor; the foot keeps its local rotation."""
-        for k in np.flatnonzero(contact):
+    def _pin_feet(self, L: np.ndarray, G: np.ndarray, pos: np.ndarray, targets: np.ndarray,
+                  active: np.ndarray, feet: np.ndarray) -> None:
+        """Two-bone IK (in place) for the feet the contact fix places (planted, or fading out of a
+        pin): thigh and shin turn in their bend plane so the ankle lands horizontally on its
+        target; the foot keeps its local rotation."""
+        for k in np.flatnonzero(active):
             leg = self._legs[k]
             hip, knee = leg["upper"], leg["lower"]
-            c = self._foot_carrier[k]
-            ankle = pos[c] + G[c] @ self._foot_offset[k]
-            target = ankle + self.horizontal @ (self.contact.anchor[k] - ankle)
+            ankle = feet[k]
+            target = ankle + self.horizontal @ (targets[k] - ankle)
             miss = target - ankle
             if miss @ miss < 1e-8:          # the root shift already pinned this foot
                 continue
@@ -283,8 +317,12 @@ class Retargeter:
         self._leg = leg if self._leg is None else 0.98 * self._leg + 0.02 * leg
         k = plan.leg_length / max(self._leg, 1e-3)
         feet_h = P[list(_FEET)] @ up_c
-        if self.floor_height is not None:
+        if self._fixed_ankle_level is not None:
+            ankle_level = self._fixed_ankle_level
+        elif self.floor_height is not None:
             ankle_level = self.floor_height + self.ankle_height
+        elif self.floor_source == "estimate" and self.floor.ankle_level is not None:
+            ankle_level = self.floor.ankle_level
         else:
             # 10th percentile of the lower ankle's height over the last 240 frames, refreshed
             # every 8 frames (and on each of the first 8).
@@ -300,19 +338,41 @@ class Retargeter:
             self._pelvis0 = pelvis.copy()
         delta = self.horizontal @ (plan.C @ (pelvis - self._pelvis0))
         height = pelvis @ up_c - ankle_level
-        target = (self.pelvis_rest_h + k * delta + (plan.ankle_rest_height + k * height) * up
-                  + self.contact.offset)
+        target = self.pelvis_rest_h + k * delta + (plan.ankle_rest_height + k * height) * up
         pelvis_fk = pos[plan.root] + G[plan.root] @ self.pelvis_offset_rest
         translation = target - pelvis_fk
         if not self.contact_fix:
             return translation, np.zeros(2, dtype=bool)
-        before = self.contact.planted.copy()
         feet_cam_h = P[list(_FEET)] - np.outer(feet_h, up_c)
-        planted = self.contact.detect(feet_h - ankle_level, feet_cam_h, self._dt)
-        c = self._foot_carrier
-        feet_char = pos[c] + (G[c] @ self._foot_offset[:, :, None])[..., 0] + translation
-        translation = translation + self.contact.correct(feet_char, self.horizontal, planted & ~before)
+        planted = self.contact.detect(feet_h - ankle_level, feet_cam_h, self._dt, self._feet_measured)
         return translation, planted
+
+    # ----------------------------------------------------------------------------------------
+    def _set_up(self, up: np.ndarray) -> None:
+        """The camera's up changed (estimated or measured): the camera → character rotation follows."""
+        self.up_cam = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+        self.plan.C = camera_to_character(self.rig, self.up_cam)
+
+    def set_floor(self, normal, offset: float, source: str = "depth") -> None:
+        """Use a measured floor plane (``normal · p + offset = 0`` in the camera frame, normal up),
+        e.g. /floor from depth, instead of the skeleton's estimate."""
+        n = np.asarray(normal, dtype=np.float64)
+        n = n / np.linalg.norm(n)
+        self.floor_source = source
+        self._set_up(n)
+        self._fixed_ankle_level = -float(offset) + self.ankle_height
+
+    @property
+    def floor_plane(self) -> tuple[np.ndarray, float, float, str]:
+        """(normal, offset, confidence, source) of the floor in use (camera frame)."""
+        if self._fixed_ankle_level is not None:
+            return self.up_cam.copy(), -(self._fixed_ankle_level - self.ankle_height), 1.0, self.floor_source
+        level = self.floor.ankle_level if self.floor_source == "estimate" else None
+        if level is None:
+            level = getattr(self, "_ankle_level", None)
+        offset = float("nan") if level is None else -(level - self.ankle_height)
+        conf = self.floor.confidence if self.floor_source == "estimate" else 1.0
+        return self.up_cam.copy(), offset, conf, "skeleton" if self.floor_source == "estimate" else self.floor_source
 
 
 def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:

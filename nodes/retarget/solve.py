@@ -29,6 +29,7 @@ from .rotations import cross, dot, frame, min_rotation, rotate_min, unit
 
 _LOW, _HIGH = np.radians(BEND_LOW_DEG), np.radians(BEND_HIGH_DEG)
 _RATE = np.radians(TWIST_RATE_MAX_DEG_S)
+TRUST_FRAMES = 3
 # Root and chest frames: primary (PELVIS->NECK, TORSO->NECK), secondary (hip line, shoulder line).
 _PRIMARY_FROM = np.array([PELVIS, NITE["TORSO"]])
 _PRIMARY_TO = np.array([NITE["NECK"], NITE["NECK"]])
@@ -41,6 +42,7 @@ class SolverState:
 
     def __init__(self, plan: Plan):
         self.twist = np.zeros(len(plan.limbs))        # trusted twist angle vs the swing frame
+        self.seen = np.zeros(len(plan.limbs), dtype=int)  # frames the twist was measured (bent limb)
         self.paper_G: np.ndarray | None = None        # (J, 3, 3) the paper's running rotations
         self.paper_dirs: np.ndarray | None = None     # (J, 3) last bone directions
         self._plan = plan
@@ -62,6 +64,7 @@ class SolverState:
 
     def reset(self) -> None:
         self.twist[:] = 0.0
+        self.seen[:] = 0
         self.paper_G = None
         self.paper_dirs = None
 
@@ -155,8 +158,21 @@ def solve_absolute(plan: Plan, P: np.ndarray, state: SolverState, dt: float = 1 
     offset = len1 * len2 * sin_b / np.maximum(len1 + len2, 1e-9)     # |v1 + v2| ≈ len1 + len2 here
     w = _ramp(bend, _LOW, _HIGH) * _ramp(offset, BEND_OFFSET_LOW_M, BEND_OFFSET_HIGH_M)
     delta = (phi_meas - state.twist + np.pi) % (2 * np.pi) - np.pi
-    step = np.minimum(np.maximum(w * delta, -_RATE * dt), _RATE * dt)
-    phi = np.minimum(np.maximum(state.twist + step, -state.twist_max), state.twist_max)
+    # The rate bound guards a known twist against a noisy bend plane; until a limb's twist has been
+    # measured on TRUST_FRAMES bent frames (the start of a take) there is nothing to guard: take the
+    # measurement (a wrong first frame is overwritten by the next ones).
+    trusted = state.seen >= TRUST_FRAMES
+    step = np.where(trusted, np.minimum(np.maximum(w * delta, -_RATE * dt), _RATE * dt),
+                    np.where(w >= 0.5, delta, w * delta))
+    state.seen += w >= 0.5
+    phi = state.twist + step
+    # An elbow bends one way only: a remembered twist more than 90° from a measurable bend plane
+    # (a wrong frame, or a straight arm that bent while the twist could not be seen) would put the
+    # bend backwards and the joint-limit cone would fold the forearm away from the sensor's: the
+    # measurement wins.
+    backwards = ~state.fold & (w >= 0.5) & (np.abs((phi_meas - phi + np.pi) % (2 * np.pi) - np.pi) > 0.5 * np.pi)
+    phi = np.where(backwards, phi_meas, phi)
+    phi = np.minimum(np.maximum(phi, -state.twist_max), state.twist_max)
     state.twist = phi
     n_used = np.cos(phi)[:, None] * n_ref + np.sin(phi)[:, None] * cross(d1, n_ref)
     Fu, _ = frame(d1, n_used, primary_is_unit=True)

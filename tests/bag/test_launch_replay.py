@@ -19,7 +19,7 @@ def test_replay_launch_fast_mode_records_every_frame(shared_data, repo_root, tmp
     launch.write_text(textwrap.dedent(f"""
         include:
           - {{file: {repo_root}/launch/replay.yaml,
-              args: {{bag: {take}, fast: true, wait: "[retarget, filter, skin, recorder]"}}}}
+              args: {{bag: {take}, fast: true, wait: "[clean, retarget, skin, recorder]"}}}}
           - {{file: {repo_root}/launch/logging.yaml, args: {{take: {out}}}}}
     """))
     with spawn(["depthpuppet", "launch", str(launch)]) as proc:
@@ -27,8 +27,8 @@ def test_replay_launch_fast_mode_records_every_frame(shared_data, repo_root, tmp
     info = bag_info(out)
     assert info.closed and info.gaps == 0, proc.output
     topics = info.topics
-    assert topics["/skeleton"].count == n and topics["/pose/raw"].count == n, {t: v.count for t, v in topics.items()}
-    # the filters emit the frames their lag held back once the stream goes quiet: nothing is lost
+    assert topics["/skeleton"].count == n, {t: v.count for t, v in topics.items()}
+    # the filter emits the frames their lag held back once the stream goes quiet: nothing is lost
     assert topics["/skeleton/filtered"].count == n and topics["/pose"].count == n and topics["/mesh"].count == n, \
         {t: v.count for t, v in topics.items()}
     assert topics["/mesh/topology"].latched and topics["/mesh/topology"].count == 1

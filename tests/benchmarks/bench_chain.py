@@ -37,6 +37,7 @@ import argparse
 import os
 import sys
 import time
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
@@ -347,8 +348,8 @@ def main() -> int:
           f" /pose check {'yes' if graph.pose_check else 'no'}")
     for seed in [int(s) for s in args.seeds.split(",")]:
         rows = []
-        for k, (name, clip, truth, rot) in enumerate(data):
-            s = 1000 * seed + k
+        for name, clip, truth, rot in data:
+            s = 1000 * seed + zlib.crc32(name.encode()) % 1000   # the same take whatever the subset
             pitch = sensor_model.tracker_pitch(s)
             sim = sensor_model.simulate(truth, RATE, s, pitch_deg=pitch, **sensor_model.REAL_TRACKER)
             out = run_chain(graph, rig, sim.positions, sim.confidence)

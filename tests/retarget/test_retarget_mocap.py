@@ -33,7 +33,9 @@ def clip(request, shared_data):
 
 
 def run(rig, positions, dt, **options):
-    rt = Retargeter(rig, **options)
+    # a level camera, as the truth is: these tests measure direction and twist transfer (the
+    # camera-up estimate has its own tests in test_floor_estimate.py)
+    rt = Retargeter(rig, **{"camera_up": (0.0, 1.0, 0.0), **options})
     return rt, [rt.step(p, None, k * dt) for k, p in enumerate(positions)]
 
 
@@ -54,8 +56,10 @@ def test_absolute_matches_every_bone_direction(rig, clip, absolute):
     assert all(np.isfinite(r.rotations).all() and np.isfinite(r.root_translation).all() for r in res)
     err = bone_direction_errors(rig, res, P @ rt.plan.C.T)
     assert err[:, MATCHABLE].mean() <= 1.0
-    assert err[:, LEGS].mean() < 1.0
-    _, free = run(rig, P, c.frame_time, contact_fix=False)
+    # the root follows the performer's path (no drift, bench_chain.py), so the planted leg alone
+    # keeps the foot still: the legs bend a little more than when the root took up the difference
+    assert err[:, LEGS].mean() < 1.5
+    _, free = run(rig, P, c.frame_time, contact_fix=False, hand_constraint=False)
     err = bone_direction_errors(rig, free, P @ rt.plan.C.T)
     assert np.percentile(err[:, LIMBS], 99) < 0.5
     # The pelvis triangle keeps the character's proportions: its sides are off by the shape
