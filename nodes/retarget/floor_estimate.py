@@ -9,8 +9,12 @@ is (ALGORITHMS.md §1, camera up):
   kept (thinned: a new sample only once the foot has moved 3 cm, or every second), in a ring of
   the last ``capacity`` samples. A robust plane through them (inliers within ``inlier_m`` of the
   median height, then the principal axes of the inliers) gives the floor's normal in every
-  direction the samples spread over (≥ ``min_spread_m`` standard deviation); a line of footsteps
-  (walking towards the camera) fixes the tilt along it, two spread directions fix the whole normal.
+  direction the samples spread over: a line of footsteps (≥ ``min_spread_m`` standard deviation,
+  e.g. walking towards the camera) fixes the tilt along it; the whole normal only when the samples
+  spread ≥ ``min_spread_both_m`` both ways (walking about the room). The two foot tracks of one
+  walk are not enough for the roll: a Kinect SDK skeleton's bone lengths wobble by centimetres
+  (sensor_model), so the left and right ankle heights differ by as much, degrees of roll over
+  their 0.3–0.5 m apart. A Kinect's own tilt motor, like most tripod error, is pitch.
 * **Standing posture** gives the rest: the direction from the feet to the hip centre, averaged over
   frames where both legs are straight and the feet are still (a standing person's legs are
   vertical on average; left and right lean cancel). Until anything is known, the initial up
@@ -52,11 +56,13 @@ class FloorEstimator:
     def __init__(self, initial_up=(0.0, 1.0, 0.0), *, capacity: int = 600, refit_every: int = 15,
                  still_speed: float = 0.3, sample_spacing_m: float = 0.03, inlier_m: float = 0.04,
                  min_spread_m: float = 0.12, max_step_deg: float = 2.0, posture_tau_s: float = 10.0,
-                 deadband_deg: float = 0.1, posture_deadband_deg: float = 2.0):
+                 deadband_deg: float = 0.1, posture_deadband_deg: float = 2.0, min_spread_both_m: float = 0.5,
+                 ridge_m: float = 0.1):
         self.initial_up = _unit(np.asarray(initial_up, dtype=np.float64))
         self.capacity, self.refit_every = capacity, refit_every
         self.still_speed, self.sample_spacing = still_speed, sample_spacing_m
-        self.inlier, self.min_spread = inlier_m, min_spread_m
+        self.inlier, self.min_spread, self.min_spread_both = inlier_m, min_spread_m, min_spread_both_m
+        self.ridge = ridge_m
         self.max_step = np.radians(max_step_deg)
         self.posture_tau = posture_tau_s
         self.deadband, self.posture_deadband = deadband_deg, posture_deadband_deg
@@ -68,6 +74,7 @@ class FloorEstimator:
         self.confidence = 0.0
         self.tilt_from = "initial"        # what fixed the last estimate: initial | posture | feet
         self._samples = np.zeros((self.capacity, 3))
+        self._foot = np.zeros(self.capacity, dtype=np.int8)
         self._n = 0
         self._last_sample = np.full((2, 3), np.inf)
         self._since_sample = np.zeros(2)
@@ -96,6 +103,7 @@ class FloorEstimator:
             d = feet[k] - self._last_sample[k]
             if d @ d > self.sample_spacing ** 2 or self._since_sample[k] > 1.0:
                 self._samples[self._n % self.capacity] = feet[k]
+                self._foot[self._n % self.capacity] = k
                 self._n += 1
                 self._last_sample[k] = feet[k]
                 self._since_sample[k] = 0.0
@@ -122,38 +130,31 @@ class FloorEstimator:
             # the two disagree by more than that
             if np.degrees(np.arccos(np.clip(p @ self.up, -1.0, 1.0))) > self.posture_deadband:
                 prior, source = p, "posture"
-        X = self.samples
+        X, foot = self.samples, self._foot[: min(self._n, self.capacity)]
+        anchor = prior if source == "posture" else self.initial_up
         new = prior
         level = None
         conf = 0.3 if posture else 0.0
         if len(X) >= 12:
             inl = np.ones(len(X), dtype=bool)
-            for _ in range(4):
-                if inl.sum() < 8:
+            for _ in range(3):
+                fit = self._fit_tilt(X[inl], foot[inl], anchor)
+                if fit is None:
                     break
-                mean = X[inl].mean(axis=0)
-                Y = X[inl] - mean
-                w, V = np.linalg.eigh(Y.T @ Y / len(Y))
-                spread = np.sqrt(np.maximum(w, 0.0))
-                if spread[1] >= self.min_spread:                 # two directions: the whole normal
-                    cand, c = V[:, 0], 1.0
-                elif spread[2] >= self.min_spread:               # a line of footsteps: tilt along it
-                    e = V[:, 2]
-                    cand, c = prior - (prior @ e) * e, 0.7
-                else:
-                    break
-                cand = _unit(cand if cand @ prior >= 0 else -cand)
+                cand, c = fit
                 if cand @ prior < np.cos(np.radians(30.0)):   # not a floor (a wall of samples)
                     break
                 new, source, conf = cand, "feet", max(conf, c)
-                inl = self._floor_samples((X - mean) @ cand)
+                inl = self._floor_samples(X @ cand, foot)
+                if inl.sum() < 12:
+                    break
         changed = False
         if np.degrees(np.arccos(np.clip(new @ self.up, -1.0, 1.0))) > self.deadband:
             self.up = _unit(rotate_towards(self.up, new, self.max_step))
             changed = True
         if len(X) >= 4:
             h = X @ self.up
-            inl = self._floor_samples(h)
+            inl = self._floor_samples(h, foot)
             if inl.sum() >= 4:
                 level = float(np.median(h[inl]))
         if level is not None:
@@ -163,8 +164,41 @@ class FloorEstimator:
         self.tilt_from = source
         return changed
 
-    def _floor_samples(self, h: np.ndarray) -> np.ndarray:
-        """Samples on the floor: near the lowest level where feet rest (the 5th percentile), not
-        the feet of a performer hanging from a bar or standing on a step."""
-        low = np.percentile(h, 5)
-        return (h > low - self.inlier) & (h < low + self.inlier)
+    def _fit_tilt(self, X: np.ndarray, foot: np.ndarray, anchor: np.ndarray):
+        """(normal, confidence) of the plane through foot samples, or None without the spread.
+
+        Heights along ``anchor`` (the given up, or the standing posture) are regressed on the two
+        horizontal coordinates with one intercept per foot (a Kinect SDK skeleton's left and right
+        ankle heights differ by centimetres: its bone lengths wobble), solved only along the
+        directions the feet spread over by ``min_spread_m`` or more: across a straight walk the
+        wobble (which moves a foot along its slanted leg: down *and* out) would fake a roll, so
+        there the anchor's tilt is kept."""
+        e1 = _unit(np.cross(anchor, [1.0, 0.0, 0.0] if abs(anchor[0]) < 0.9 else [0.0, 0.0, 1.0]))
+        e2 = np.cross(anchor, e1)
+        A = np.stack([X @ e1, X @ e2], axis=1)
+        h = X @ anchor
+        for f in (0, 1):                        # per-foot intercepts: centre each foot's samples
+            m = foot == f
+            if m.any():
+                A[m] -= A[m].mean(axis=0)
+                h = np.where(m, h - h[m].mean(), h)
+        w, V = np.linalg.eigh(A.T @ A / len(X))
+        spread = np.sqrt(np.maximum(w, 0.0))
+        use = spread >= self.min_spread
+        if not use.any():
+            return None
+        b = V.T @ (A.T @ h / len(X))
+        g = V[:, use] @ (b[use] / w[use])
+        cand = _unit(anchor - g[0] * e1 - g[1] * e2)
+        return cand, (1.0 if use.all() else 0.7)
+
+    def _floor_samples(self, h: np.ndarray, foot: np.ndarray) -> np.ndarray:
+        """Samples on the floor: per foot, near the lowest level where it rests (its 10th
+        percentile), not the feet of a performer hanging from a bar or standing on a step."""
+        keep = np.zeros(len(h), dtype=bool)
+        for f in (0, 1):
+            m = foot == f
+            if m.sum() >= 4:
+                low = np.percentile(h[m], 10)
+                keep |= m & (h > low - self.inlier) & (h < low + 3.0 * self.inlier)
+        return keep

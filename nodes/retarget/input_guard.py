@@ -22,7 +22,7 @@ POLICIES = ("follow", "predict", "hold", "use")
 
 class InputGuard:
     def __init__(self, n: int = 15, min_confidence: float = 0.5, policy: str = "follow",
-                 predict_s: float = 0.25, max_range: float = 20.0, follow_tau: float = 0.05):
+                 predict_s: float = 0.25, max_range: float = 20.0, follow_tau: float = 0.03):
         if policy not in POLICIES:
             raise ValueError(f"policy: expected one of {POLICIES}, got {policy!r}")
         self.min_confidence, self.policy = min_confidence, policy

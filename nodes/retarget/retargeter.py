@@ -38,6 +38,7 @@ _LEG_TO = np.array([NITE["L_KNEE"], NITE["L_FOOT"], NITE["R_KNEE"], NITE["R_FOOT
 #: Upstream (filter) joint flags passed on; a foot with any of _NOT_MEASURED is never planted.
 _UPSTREAM = np.uint8(msg.FLAG_PREDICTED | msg.FLAG_OUTLIER | msg.FLAG_LOW_CONFIDENCE | msg.FLAG_HELD
                      | msg.FLAG_INVALID_INPUT)
+LEG_AVERAGE_FRAMES = 300
 _NOT_MEASURED = np.uint8(msg.FLAG_PREDICTED | msg.FLAG_HELD | msg.FLAG_INVALID_INPUT)
 
 
@@ -129,6 +130,7 @@ class Retargeter:
         self._last_result: RetargetResult | None = None
         self._pelvis0 = None
         self._leg = None
+        self._leg_n = 0
         self._ankle_hist = np.full(240, np.nan)
         self._ankle_n = 0
         self._feet_measured = np.ones(2, dtype=bool)
@@ -314,7 +316,12 @@ class Retargeter:
         plan, up_c, up = self.plan, self.up_cam, self.rig.up
         seg = P[_LEG_TO] - P[_LEG_FROM]
         leg = 0.5 * np.sqrt((seg * seg).sum(axis=1)).sum()
-        self._leg = leg if self._leg is None else 0.98 * self._leg + 0.02 * leg
+        # The performer's legs do not change length: a long average (the running mean of the first
+        # LEG_AVERAGE_FRAMES, then an exponential one as long), since a Kinect SDK skeleton's bones
+        # wobble by centimetres over seconds and the root height would bob with them.
+        self._leg_n += 1
+        a = 1.0 / min(self._leg_n, LEG_AVERAGE_FRAMES)
+        self._leg = leg if self._leg is None else (1.0 - a) * self._leg + a * leg
         k = plan.leg_length / max(self._leg, 1e-3)
         feet_h = P[list(_FEET)] @ up_c
         if self._fixed_ankle_level is not None:
