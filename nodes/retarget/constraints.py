@@ -80,9 +80,21 @@ def hands_inside_body(P: np.ndarray, lateral: float = TORSO_LATERAL, depth: floa
     return hands_inside_torso(P, lateral, depth) | _thigh_coords(P, thigh)[0].any(axis=1)
 
 
+_HAND_IDX = np.array(HANDS)
+_HIP_IDX = np.array([h for h, _ in _THIGHS])
+_KNEE_IDX = np.array([k for _, k in _THIGHS])
+
+
 def push_hands_out_of_legs(P: np.ndarray, thigh: float = THIGH_RADIUS, margin: float = 1.0
                            ) -> tuple[np.ndarray, np.ndarray]:
     """Copy of ``P`` with hands inside a thigh capsule moved radially onto its surface; (2,) mask."""
+    # fast reject (the common case): both hands farther from both thighs' ends than the thighs
+    # are long plus the radius
+    d = P[_HAND_IDX][:, None, :] - 0.5 * (P[_HIP_IDX] + P[_KNEE_IDX])[None]
+    reach = 0.5 * np.sqrt(((P[_KNEE_IDX] - P[_HIP_IDX]) ** 2).sum(axis=1)) + thigh * 0.5 * np.sqrt(
+        ((P[NITE["L_HIP"]] - P[NITE["R_HIP"]]) ** 2).sum())
+    if ((d * d).sum(axis=2) > reach[None] ** 2).all():
+        return P, np.zeros(2, dtype=bool)
     inside, closest, radial, dist2, r = _thigh_coords(P, thigh)
     moved = inside.any(axis=1)
     if not moved.any():

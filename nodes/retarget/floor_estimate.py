@@ -82,6 +82,7 @@ class FloorEstimator:
         self._posture = np.zeros(3)
         self._posture_w = 0.0
         self._frames = 0
+        self._refit_n = 0
 
     @property
     def samples(self) -> np.ndarray:
@@ -108,16 +109,18 @@ class FloorEstimator:
                 self._last_sample[k] = feet[k]
                 self._since_sample[k] = 0.0
         if still.all():
-            legs = [P[_KNEES[k]] - P[_HIPS[k]] for k in range(2)] + [feet[k] - P[_KNEES[k]] for k in range(2)]
-            legs = [_unit(v) for v in legs]
-            if legs[0] @ legs[2] > 0.97 and legs[1] @ legs[3] > 0.97:      # both knees straight (< 14°)
+            thigh = P[list(_KNEES)] - P[list(_HIPS)]
+            shin = feet - P[list(_KNEES)]
+            cos = (thigh * shin).sum(axis=1) / np.sqrt((thigh * thigh).sum(axis=1) * (shin * shin).sum(axis=1) + 1e-18)
+            if (cos > 0.97).all():                                          # both knees straight (< 14°)
                 axis = _unit(0.5 * (P[_HIPS[0]] + P[_HIPS[1]]) - feet.mean(axis=0))
                 if axis @ self.up > np.cos(np.radians(25.0)):
                     a = min(dt / self.posture_tau, 1.0)
                     self._posture = (1 - a) * self._posture + a * axis
                     self._posture_w = (1 - a) * self._posture_w + a
-        if self._frames % self.refit_every:
-            return False
+        if self._frames % self.refit_every or self._n == self._refit_n:
+            return False                       # nothing new to fit
+        self._refit_n = self._n
         return self._refit()
 
     def _refit(self) -> bool:

@@ -266,7 +266,7 @@ class Retargeter:
             ankle = feet[k]
             target = ankle + self.horizontal @ (targets[k] - ankle)
             miss = target - ankle
-            if miss @ miss < 1e-8:          # the root shift already pinned this foot
+            if miss @ miss < 1e-6:          # within a millimetre already: nothing to bend
                 continue
             H, K = pos[hip], pos[knee]
             thigh, shin, to = K - H, ankle - K, target - H
