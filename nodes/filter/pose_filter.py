@@ -28,6 +28,7 @@ from messages.types import FLAG_INVALID_INPUT, FLAG_OUTLIER, FLAG_PREDICTED
 
 from . import quaternion_chart as qc
 from .fixed_lag_smoother import FixedLagSmoother
+from .lag_window import LagWindow
 from .robust_gate import RobustGate
 
 
@@ -65,43 +66,29 @@ class FilteredPose:
     tag: Any
 
 
-class PoseFilter:
+class PoseFilter(LagWindow):
     def __init__(self, n_joints: int, config: PoseFilterConfig | None = None):
         self.cfg = c = config or PoseFilterConfig()
-        self.n = n_joints
-        self.emit_lag = c.lag if c.smooth else 0
+        lag = c.lag if c.smooth else 0
         # channels 0..J−1: chart vectors of the rotations; channel J: root translation
-        self.smoother = FixedLagSmoother((n_joints + 1, 3), c.window, self.emit_lag,
-                                         c.delta if c.smooth else 0.0, c.predict_delta,
-                                         c.rest_delta if c.smooth and c.rest_delta and self.emit_lag >= 2 else None)
+        super().__init__(FixedLagSmoother((n_joints + 1, 3), c.window, lag, c.delta if c.smooth else 0.0,
+                                          c.predict_delta, c.rest_delta if c.smooth and c.rest_delta and lag >= 2
+                                          else None), n_joints, (n_joints + 1, 3), lag, c.max_rejected)
         self._rest_speed = np.r_[np.full(n_joints, c.rest_speed_rad), c.rest_speed_m]
         self._blend_gain = 1.0 / np.maximum(np.r_[np.full(n_joints, c.motion_speed_rad), c.motion_speed_m]
                                             - self._rest_speed, 1e-9)
-        self._measured = np.zeros((c.window, n_joints + 1, 3))  # inputs in the chart, same slots
         self.chart: qc.LocalChart | None = None
         self.gate = RobustGate(n_joints + 1, k=c.gate_k, floor=c.gate_floor_rad)
         self.gate.floor = np.r_[np.full(n_joints, c.gate_floor_rad), c.gate_floor_m]
         self.gate.initial_scale = self.gate.floor / c.gate_k
         self.gate.reset()
-        w = c.window
-        self._flags = np.zeros((w, n_joints), dtype=np.uint8)
-        self._frame_flags = np.zeros(w, dtype=np.int64)
-        self._tags: list[Any] = [None] * w
-        self._real = np.zeros(w, dtype=bool)
         self.rejected_run = np.zeros(n_joints + 1, dtype=int)
 
     def reset(self) -> None:
-        self.smoother.reset()
+        self._reset_window()
         self.gate.reset()
         self.chart = None
         self.rejected_run[:] = 0
-        self._real[:] = False
-
-    @property
-    def pending(self) -> int:
-        s = self.smoother
-        n = min(s.count, self.emit_lag)
-        return int(sum(self._real[(s.newest - k) % s.window] for k in range(n)))
 
     def step(self, rotations: np.ndarray, root_translation: np.ndarray, tag: Any = None,
              flags: int = 0) -> FilteredPose | None:
@@ -191,56 +178,18 @@ class PoseFilter:
             new[far] = self.chart.from_chart(cleaned[:n])[far]
             self.chart.reanchor(far, new, self.smoother.buffer[:, :n], self._measured[:, :n])
 
-    def _restore_measurements(self, channels: np.ndarray) -> None:
-        """Rebuild the history of ``channels`` from their measurements of the last ``max_rejected``
-        frames (older slots hold the oldest of those)."""
-        s = self.smoother
-        joints = channels[:self.n]
-        span = min(self.cfg.max_rejected, s.count, s.window)
-        slots = [slot for slot in ((s.newest - k) % s.window for k in range(span)) if self._real[slot]]
-        if not slots:
-            return
-        for slot in slots:
-            s.buffer[slot, channels] = self._measured[slot, channels]
-            self._flags[slot, joints] &= ~np.uint8(FLAG_OUTLIER | FLAG_PREDICTED)
-            if not (self._flags[slot] & FLAG_OUTLIER).any() and not channels[self.n]:
-                self._frame_flags[slot] &= ~FLAG_OUTLIER
-        oldest = self._measured[slots[-1], channels]
-        for k in range(span, s.window):
-            s.buffer[(s.newest - k) % s.window, channels] = oldest
+    def _restore_measurements(self, channels: np.ndarray, span: int | None = None, rebuild: bool = True,
+                              keep_frame_flag: bool | None = None) -> None:
+        """:meth:`LagWindow._restore_measurements`; restoring the root keeps the frame's outlier flag."""
+        super()._restore_measurements(channels, span, rebuild,
+                                      bool(channels[self.n]) if keep_frame_flag is None else keep_frame_flag)
 
-    def _push(self, cleaned, jflags, flags, tag, real):
-        s = self.smoother
-        out = s.push(cleaned)
-        slot = s.newest
-        self._measured[slot] = self._last_measured if real else cleaned
-        self._flags[slot] = jflags
-        self._frame_flags[slot] = flags
-        self._tags[slot] = tag
-        self._real[slot] = real
-        if out is None:
-            return None
-        lag_slot = (slot - self.emit_lag) % s.window
-        if not self._real[lag_slot]:
-            return None
+    def _emit(self, out: np.ndarray, slot: int) -> FilteredPose:
         # speed-adaptive Δ (rad/s for rotations, m/s for the root)
-        out = s.blend_rest(out, self._rest_speed, self._blend_gain, self.cfg.rate_hz)
+        out = self.smoother.blend_rest(out, self._rest_speed, self._blend_gain, self.cfg.rate_hz)
         rot = self.chart.from_chart(out[:self.n])
-        return FilteredPose(rot, out[self.n].copy(), self._flags[lag_slot].copy(),
-                            int(self._frame_flags[lag_slot]), self._tags[lag_slot])
+        return FilteredPose(rot, out[self.n].copy(), self._flags[slot].copy(),
+                            int(self._frame_flags[slot]), self._tags[slot])
 
-    def fill(self, frames: int = 1) -> list[FilteredPose]:
-        outs = []
-        for _ in range(frames):
-            p = self.smoother.predict()
-            if p is None:
-                break
-            jf = np.full(self.n, FLAG_PREDICTED, dtype=np.uint8)
-            o = self._push(p, jf, FLAG_PREDICTED, None, real=False)
-            self._maybe_reanchor(p)
-            if o is not None:
-                outs.append(o)
-        return outs
-
-    def flush(self) -> list[FilteredPose]:
-        return self.fill(self.emit_lag) if self.pending else []
+    def _after_fill(self, predicted: np.ndarray) -> None:
+        self._maybe_reanchor(predicted)

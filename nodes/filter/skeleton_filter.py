@@ -34,6 +34,7 @@ from messages.joint_sets import NITE15_BONES, NITE15_MIRROR
 from messages.types import FLAG_INVALID_INPUT, FLAG_LOW_CONFIDENCE, FLAG_OUTLIER, FLAG_PREDICTED
 
 from .fixed_lag_smoother import FixedLagSmoother, prediction_weights
+from .lag_window import LagWindow
 from .joint_consistency import BoneLengths, crossed_limbs, detect_swaps, unswap
 from .robust_gate import RobustGate
 from .sensor_confidence import gate_scale
@@ -75,27 +76,19 @@ class FilteredSkeleton:
     tag: Any                  # what was passed to step() with this frame (e.g. its message)
 
 
-class SkeletonFilter:
+class SkeletonFilter(LagWindow):
     def __init__(self, config: SkeletonFilterConfig | None = None, n_joints: int = 15,
                  bones=NITE15_BONES, mirror=NITE15_MIRROR):
         self.cfg = c = config or SkeletonFilterConfig()
-        self.n = n_joints
         lag = c.lag if c.smooth else 0
-        self.smoother = FixedLagSmoother((n_joints, 3), c.window, lag, c.delta if c.smooth else 0.0,
-                                         c.predict_delta,
-                                         c.rest_delta if c.smooth and c.rest_delta and lag >= 2 else None)
-        self._measured = np.zeros((c.window, n_joints, 3))  # inputs as labelled, same slots
-        self.emit_lag = lag
+        super().__init__(FixedLagSmoother((n_joints, 3), c.window, lag, c.delta if c.smooth else 0.0,
+                                          c.predict_delta,
+                                          c.rest_delta if c.smooth and c.rest_delta and lag >= 2 else None),
+                         n_joints, (n_joints, 3), lag, c.max_rejected)
         self.gate = RobustGate(n_joints, k=c.gate_k, floor=c.gate_floor, alpha=c.gate_alpha,
                                initial_scale=c.gate_initial / c.gate_k)
         self.bones = BoneLengths(bones, n_joints)
         self.mirror = mirror
-        w = c.window
-        self._flags = np.zeros((w, n_joints), dtype=np.uint8)
-        self._frame_flags = np.zeros(w, dtype=np.int64)
-        self._confidence = np.zeros((w, n_joints))
-        self._tags: list[Any] = [None] * w
-        self._real = np.zeros(w, dtype=bool)
         self.rejected_run = np.zeros(n_joints, dtype=int)
         self._none = np.zeros(n_joints, dtype=bool)
         self._blend_gain = 1.0 / max(c.motion_speed - c.rest_speed, 1e-9)
@@ -104,19 +97,11 @@ class SkeletonFilter:
         self.entry_z = np.zeros(n_joints)   # residual / gate at the first frame of the current rejected run
 
     def reset(self) -> None:
-        self.smoother.reset()
+        self._reset_window()
         self.gate.reset()
         self.bones.reset()
         self.rejected_run[:] = 0
         self._takeback.clear()
-        self._real[:] = False
-
-    @property
-    def pending(self) -> int:
-        """Real frames pushed but not yet emitted."""
-        s = self.smoother
-        n = min(s.count, self.emit_lag)
-        return int(sum(self._real[(s.newest - k) % s.window] for k in range(n)))
 
     def step(self, positions: np.ndarray, confidence: np.ndarray | None = None, tag: Any = None,
              flags: int = 0) -> FilteredSkeleton | None:
@@ -165,7 +150,7 @@ class SkeletonFilter:
             if rejected.any() or missing.any():
                 flags |= FLAG_PREDICTED
                 conf = np.where(rejected | missing, 0.0, conf)
-        return self._push(cleaned, conf, jflags, flags, tag, real=True)
+        return self._push(cleaned, jflags, flags, tag, real=True, confidence=conf)
 
     def _reject(self, x, predicted, conf, missing, jflags):
         cfg, n = self.cfg, self.n
@@ -278,57 +263,7 @@ class SkeletonFilter:
         diff = np.where(in_run[:, :, None], self._measured - s.buffer, 0.0)
         return predicted + np.tensordot(s.current_prediction_weights(), diff, axes=1)
 
-    def _restore_measurements(self, joints: np.ndarray, span: int | None = None, rebuild: bool = True) -> None:
-        """Put the measurements of ``joints`` of the last ``span`` (default ``max_rejected``) frames
-        back into the history; with ``rebuild``, older slots get the oldest of them (what came
-        before is not to be trusted)."""
-        s = self.smoother
-        span = min(self.cfg.max_rejected if span is None else span, s.count, s.window)
-        slots = [slot for slot in ((s.newest - k) % s.window for k in range(span)) if self._real[slot]]
-        if not slots:
-            return
-        for slot in slots:
-            s.buffer[slot, joints] = self._measured[slot, joints]
-            self._flags[slot, joints] &= ~np.uint8(FLAG_OUTLIER | FLAG_PREDICTED)
-            if not (self._flags[slot] & FLAG_OUTLIER).any():
-                self._frame_flags[slot] &= ~FLAG_OUTLIER
-        if rebuild:
-            oldest = self._measured[slots[-1], joints]
-            for k in range(span, s.window):
-                s.buffer[(s.newest - k) % s.window, joints] = oldest
-
-    def _push(self, cleaned, conf, jflags, flags, tag, real):
-        s = self.smoother
-        out = s.push(cleaned)
-        slot = s.newest
-        self._measured[slot] = self._last_measured if real else cleaned
-        self._flags[slot] = jflags
-        self._frame_flags[slot] = flags
-        self._confidence[slot] = conf
-        self._tags[slot] = tag
-        self._real[slot] = real
-        if out is None:
-            return None
-        lag_slot = (slot - self.emit_lag) % s.window
-        if not self._real[lag_slot]:
-            return None
-        out = s.blend_rest(out, self.cfg.rest_speed, self._blend_gain, self.cfg.rate_hz)
-        return FilteredSkeleton(out, self._confidence[lag_slot].copy(), self._flags[lag_slot].copy(),
-                                int(self._frame_flags[lag_slot]), self._tags[lag_slot])
-
-    def fill(self, frames: int = 1) -> list[FilteredSkeleton]:
-        """Push ``frames`` predicted frames for input that never arrived (a gap); return what they emit."""
-        outs = []
-        for _ in range(frames):
-            p = self.smoother.predict()
-            if p is None:
-                break
-            jf = np.full(self.n, FLAG_PREDICTED, dtype=np.uint8)
-            o = self._push(p, np.zeros(self.n), jf, FLAG_PREDICTED, None, real=False)
-            if o is not None:
-                outs.append(o)
-        return outs
-
-    def flush(self) -> list[FilteredSkeleton]:
-        """Emit the frames still held back by the lag (extrapolating past the last input)."""
-        return self.fill(self.emit_lag) if self.pending else []
+    def _emit(self, out: np.ndarray, slot: int) -> FilteredSkeleton:
+        out = self.smoother.blend_rest(out, self.cfg.rest_speed, self._blend_gain, self.cfg.rate_hz)
+        return FilteredSkeleton(out, self._confidence[slot].copy(), self._flags[slot].copy(),
+                                int(self._frame_flags[slot]), self._tags[slot])

@@ -1,6 +1,8 @@
 """The filter node over real sockets: /pose/raw → /pose and /skeleton → /skeleton/filtered,
 with bad input (NaN, non-unit quaternions, time going backwards, sequence gaps) flagged, not fatal."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -113,6 +115,25 @@ def test_skeleton_mode_undoes_a_swap_and_predicts_a_garbage_frame():
     y = np.array([m.positions for m in out])
     assert np.linalg.norm(y - truth[:57], axis=2).max() < 0.03
     assert (out[40].confidence == 0).all() and (out[30].confidence == 1).all()
+    # Skeleton v2 says what the filter did, per joint: the garbage frame rejected and predicted,
+    # the swapped arm flagged as an outlier, clean frames without flags
+    assert (out[40].joint_flags & msg.FLAG_PREDICTED).all() and (out[40].joint_flags & msg.FLAG_OUTLIER).all()
+    assert out[30].joint_flags[J["L_ELBOW"]] & msg.FLAG_OUTLIER
+    assert not out[10].joint_flags.any()
+
+
+def test_defaults_are_the_shipped_graphs_clean_node():
+    """`node: filter` without parameters is what every shipped graph runs before retarget."""
+    from nodes.runtime.launch import load_launch
+    from nodes.runtime.params import validate
+    repo = Path(__file__).resolve().parents[2]
+    defaults = validate(FilterNode.parameters, {}, "defaults")
+    for graph in ("demo.yaml", "live.yaml", "replay.yaml"):
+        args = {"bag": "x.mcap"} if graph == "replay.yaml" else {}
+        nodes = [n for n in load_launch(repo / "launch" / graph, args).nodes if n.node_type == "filter"]
+        assert [n.name for n in nodes] == ["clean"], graph
+        p = validate(FilterNode.parameters, nodes[0].params, graph)
+        assert p.input == defaults.input == "skeleton" and p.lag == defaults.lag == 4
 
 
 def test_bad_parameter_is_one_line_and_exit_2():
