@@ -12,7 +12,8 @@ nothing accumulates, so there is no drift. While a foot is planted, its leg is b
 so the ankle stays where it landed (:meth:`targets` gives the IK target); a pin that would stretch
 the leg more than ``release_distance`` from the foot's own place is let go. When the foot lifts,
 the remaining correction fades out over a few frames (factor ``fade`` per frame), so the foot does
-not pop back to where the root puts it.
+not pop back to where the root puts it; a foot down again within ``resume_frames`` near its pin
+keeps the pin (the contact flickered).
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ import numpy as np
 
 class FootContact:
     def __init__(self, height: float = 0.04, speed: float = 0.25, release_height: float = 0.06,
-                 release_speed: float = 0.5, release_distance: float = 0.10, fade: float = 0.6):
+                 release_speed: float = 0.5, release_distance: float = 0.12, fade: float = 0.6,
+                 resume_frames: int = 4):
         self.height, self.speed = height, speed
         self.release_height, self.release_speed = release_height, release_speed
         self.release_distance, self.fade = release_distance, fade
@@ -31,11 +33,14 @@ class FootContact:
         self.anchor = np.zeros((2, 3))
         self.pull = np.zeros((2, 3))              # correction still being faded out after a release
         self._pinned = np.zeros(2, dtype=bool)    # planted as of the last targets() call
+        self._released_for = np.full(2, 10 ** 6)  # frames since each foot's last release
+        self.resume_frames = resume_frames
         self._last = None
 
     def reset(self) -> None:
         self.planted[:] = False
         self._pinned[:] = False
+        self._released_for[:] = 10 ** 6
         self.since[:] = 0
         self.pull[:] = 0.0
         self._last = None
@@ -62,16 +67,23 @@ class FootContact:
         """Where the character's feet (2, 3, placed by the root) should be: (targets (2, 3), active
         (2,) mask). ``horizontal`` is the (3, 3) projector onto the character's floor plane."""
         newly = self.planted & ~self._pinned
-        for k in np.flatnonzero(newly):
-            self.anchor[k] = feet_char[k]
-            self.pull[k] = 0.0
         miss = (self.anchor - feet_char) @ horizontal.T
+        for k in np.flatnonzero(newly):
+            # down again within a few frames of a release, near where it was pinned: the contact
+            # only flickered (a noisy height or speed): keep the pin, or the foot would step
+            resume = (self._released_for[k] <= self.resume_frames
+                      and miss[k] @ miss[k] < (0.5 * self.release_distance) ** 2)
+            if not resume:
+                self.anchor[k] = feet_char[k]
+                miss[k] = 0.0
+            self.pull[k] = 0.0
         far = self.planted & ((miss * miss).sum(axis=1) > self.release_distance ** 2)
         if far.any():                          # the pin would tear the leg: the foot did move
             self.planted &= ~far
             self.since[far] = 0
         released = self._pinned & ~self.planted
         self.pull[released] = miss[released]
+        self._released_for = np.where(released, 0, self._released_for + 1)
         self.pull[~self.planted & ~released] *= self.fade
         self._pinned = self.planted.copy()
         out = feet_char.copy()

@@ -225,6 +225,13 @@ def measure(rig, clip, truth: np.ndarray, rot_cam: np.ndarray, out: ChainOutput,
     up = rig.up
     vert = np.abs(d @ up)
     horiz = np.linalg.norm(d - np.outer(d @ up, up), axis=1)
+    # the same with the leg ratio fitted to the take (what a perfect leg-length estimate would give):
+    # a Kinect SDK skeleton's bones wobble, so a few seconds of them measure the legs to a few %
+    Hp = np.eye(3) - np.outer(up, up)
+    a_, b_ = (ref - ref.mean(axis=0)) @ Hp.T, (lm[:, 15] - lm[:, 15].mean(axis=0)) @ Hp.T
+    s_fit = float((a_ * b_).sum() / max((a_ * a_).sum(), 1e-12))
+    dh = b_ - s_fit * a_
+    horiz_fit = np.linalg.norm(dh - np.median(dh, axis=0), axis=1)
     # planted-foot slide, per contact of the performer's foot
     feet = truth[:, [J["L_FOOT"], J["R_FOOT"]]]
     planted = source_planted(feet, 1.0 / RATE)
@@ -243,7 +250,7 @@ def measure(rig, clip, truth: np.ndarray, rot_cam: np.ndarray, out: ChainOutput,
     tilt_err = float(np.degrees(np.arccos(np.clip(out.up_estimate @ true_up, -1, 1))))
     return dict(frames=len(G), correct=100 * ok.mean(), clean_skel=100 * ok_clean.mean(),
                 bad_hand=int(bad_hand.sum()), bones_bad=100 * (~ok_bones).mean(),
-                h=1000 * horiz, v=1000 * vert, slide=1000 * np.array(sl), upper=upper, fore=fore,
+                h=1000 * horiz, v=1000 * vert, hfit=1000 * horiz_fit, slide=1000 * np.array(sl), upper=upper, fore=fore,
                 pose_flags=100 * float((out.pose_flags & msg.FLAG_OUTLIER != 0).mean()),
                 tilt_err=tilt_err, cost=out.cost_ms)
 
@@ -270,13 +277,13 @@ def fmt(x: np.ndarray) -> str:
 def table(rows: list[tuple[str, dict]], title: str) -> None:
     print(f"\n### {title}\n")
     print("| clip | frames | correct % | cleaned skeleton % | hand in body | root horiz mean/p95/max mm |"
-          " root vert mean/p95/max mm | foot slide p95 mm (contacts) | twist upper / fore mean ° |"
+          " root horiz p95, leg ratio fitted | root vert mean/p95/max mm | foot slide p95 mm (contacts) | twist upper / fore mean ° |"
           " /pose check flags % | tilt error ° |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, m in rows:
         sl = m["slide"]
         print(f"| {name} | {m['frames']} | {m['correct']:.1f} | {m['clean_skel']:.1f} | {m['bad_hand']} |"
-              f" {fmt(m['h'])} | {fmt(m['v'])} |"
+              f" {fmt(m['h'])} | {np.percentile(m['hfit'], 95):.0f} | {fmt(m['v'])} |"
               f" {np.percentile(sl, 95) if len(sl) else float('nan'):.1f} ({len(sl)}) |"
               f" {m['upper'].mean() if len(m['upper']) else float('nan'):.1f} / "
               f"{m['fore'].mean() if len(m['fore']) else float('nan'):.1f} |"
@@ -288,7 +295,7 @@ def table(rows: list[tuple[str, dict]], title: str) -> None:
     clean = sum(m["clean_skel"] * m["frames"] for _, m in rows) / n
     flags = sum(m["pose_flags"] * m["frames"] for _, m in rows) / n
     print(f"| **pooled** | {n} | **{correct:.2f}** | {clean:.2f} | {sum(m['bad_hand'] for _, m in rows)} |"
-          f" **{fmt(cat('h'))}** | **{fmt(cat('v'))}** | **{np.percentile(sl, 95):.1f}** ({len(sl)}) |"
+          f" **{fmt(cat('h'))}** | {np.percentile(cat('hfit'), 95):.0f} | **{fmt(cat('v'))}** | **{np.percentile(sl, 95):.1f}** ({len(sl)}) |"
           f" **{cat('upper').mean():.1f} / {cat('fore').mean():.1f}** | {flags:.2f} |"
           f" max {max(m['tilt_err'] for _, m in rows):.2f} |")
     cost = {k: np.median([m["cost"][k] for _, m in rows]) for k in rows[0][1]["cost"]}
