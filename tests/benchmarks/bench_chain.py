@@ -295,7 +295,7 @@ def table(rows: list[tuple[str, dict]], title: str) -> None:
     clean = sum(m["clean_skel"] * m["frames"] for _, m in rows) / n
     flags = sum(m["pose_flags"] * m["frames"] for _, m in rows) / n
     print(f"| **pooled** | {n} | **{correct:.2f}** | {clean:.2f} | {sum(m['bad_hand'] for _, m in rows)} |"
-          f" **{fmt(cat('h'))}** | {np.percentile(cat('hfit'), 95):.0f} | **{fmt(cat('v'))}** | **{np.percentile(sl, 95):.1f}** ({len(sl)}) |"
+          f" **{fmt(cat('h'))}** | {np.percentile(cat('hfit'), 95):.0f} | **{fmt(cat('v'))}** | **{np.percentile(sl, 95) if len(sl) else float('nan'):.1f}** ({len(sl)}) |"
           f" **{cat('upper').mean():.1f} / {cat('fore').mean():.1f}** | {flags:.2f} |"
           f" max {max(m['tilt_err'] for _, m in rows):.2f} |")
     cost = {k: np.median([m["cost"][k] for _, m in rows]) for k in rows[0][1]["cost"]}
