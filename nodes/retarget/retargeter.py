@@ -282,8 +282,8 @@ class Retargeter:
                 p = -p
             a = (l1 * l1 - l2 * l2 + D * D) / (2 * D)
             knee_new = H + a * e + math.sqrt(max(l1 * l1 - a * a, 0.0)) * p
-            R1 = min_rotation(np.stack([thigh / l1]), np.stack([(knee_new - H) / l1]))[0]
-            R2 = min_rotation(np.stack([R1 @ shin / l2]), np.stack([(H + D * e - knee_new) / l2]))[0]
+            R1 = _min_rotation3(thigh / l1, (knee_new - H) / l1)
+            R2 = _min_rotation3(R1 @ shin / l2, (H + D * e - knee_new) / l2)
             R21 = R2 @ R1
             G[hip] = R1 @ G[hip]
             sub = self._leg_subtree[k]
@@ -380,6 +380,21 @@ class Retargeter:
         offset = float("nan") if level is None else -(level - self.ankle_height)
         conf = self.floor.confidence if self.floor_source == "estimate" else 1.0
         return self.up_cam.copy(), offset, conf, "skeleton" if self.floor_source == "estimate" else self.floor_source
+
+
+def _min_rotation3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``rotations.min_rotation`` for one pair of unit vectors, without the batch machinery (the
+    leg IK runs for every planted foot of every frame)."""
+    ax, ay, az = float(a[0]), float(a[1]), float(a[2])
+    bx, by, bz = float(b[0]), float(b[1]), float(b[2])
+    c = ax * bx + ay * by + az * bz
+    if c < -1.0 + 1e-8:
+        return min_rotation(a[None], b[None])[0]
+    vx, vy, vz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    k = 1.0 / (1.0 + c)
+    return np.array([[c + vx * vx * k, -vz + vx * vy * k, vy + vx * vz * k],
+                     [vz + vx * vy * k, c + vy * vy * k, -vx + vy * vz * k],
+                     [-vy + vx * vz * k, vx + vy * vz * k, c + vz * vz * k]])
 
 
 def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
