@@ -162,3 +162,38 @@ def test_retarget_as_a_real_process_publishes_poses_with_source_stamps():
         assert [m.stamp for m in got] == [1000.0 + k for k in range(5)]
         assert all(m.rig == "humanoid" and m.rotations.shape == (19, 4) for m in got)
         assert proc.popen.poll() is None
+
+
+def test_node_publishes_its_floor_estimate_and_a_depth_floor_wins():
+    """/floor: the retarget's estimate from the skeleton (source "skeleton", latched) until a
+    measured floor (a depth tracker's) arrives; then that one is used and shown in /diagnostics."""
+    from scipy.spatial.transform import Rotation
+
+    from nodes.retarget.node import RetargetNode as Node
+    from tests.retarget.motions import walk
+    rig = load_rig(RIG)
+    P, _ = walk(rig, 10.0, turn_at=5.0)
+    cam = Rotation.from_euler("x", -6.0, degrees=True).as_matrix()
+    P = P @ cam.T
+    with TopicProbe("/floor", msg.FloorPlane) as floors, TopicProbe("/pose/raw", msg.Pose) as poses, \
+            spin_node(Node, rig=str(RIG)) as node, TopicPublisher("/skeleton", msg.Skeleton) as pub, \
+            TopicPublisher("/floor", msg.FloorPlane) as depth:
+        pub.wait_for_subscribers(1)
+        wait_until(lambda: node.floor_pub.subscriber_count >= 1 and node.pub.subscriber_count >= 1, 10.0,
+                   message="probes subscribed")
+        stamp0 = time.time()
+        for t in range(len(P)):            # in chunks the node's queue holds: nothing is dropped
+            pub.publish(_skeleton(P[t], stamp0 + t / 30))
+            if t % 50 == 49:
+                poses.wait_for(t + 1, timeout=20.0)
+        poses.wait_for(len(P), timeout=20.0)
+        wait_until(lambda: any(f.source == "skeleton" and f.confidence > 0.5
+                               and np.degrees(np.arccos(min(1.0, float(f.normal @ (cam @ [0, 1, 0]))))) < 1.5
+                               for f in floors.received), 20.0, message="a skeleton floor within 1.5°")
+        n = Rotation.from_euler("x", -5.0, degrees=True).apply([0.0, 1.0, 0.0]).astype(np.float32)
+        depth.wait_for_subscribers(1)
+        depth.publish(msg.FloorPlane(normal=n, offset=1.1, confidence=0.9, source="depth", stamp=stamp0 + 11))
+        wait_until(lambda: node.diagnostics_extra.get("floor", {}).get("source") == "depth", 10.0,
+                   message="the depth floor is used")
+        assert node.retargeter.floor_source == "depth"
+        assert np.allclose(node.retargeter.up_cam, n, atol=1e-6)
