@@ -24,11 +24,11 @@ import numpy as np
 
 import messages as msg
 from messages.joint_sets import NITE15, NITE15_JOINTS
-from nodes.filter import (PoseFilter, PoseFilterConfig, SkeletonFilter, SkeletonFilterConfig,
-                          StreamClock)
-from nodes.retarget import Retargeter
+from nodes.filter import StreamClock
+from nodes.filter.from_params import pose_filter_from_params, skeleton_filter_from_params
+from nodes.retarget.from_params import retargeter_from_params
 
-__all__ = ["ChainFrame", "skeleton_filter", "pose_filter", "retargeter", "run_chain"]
+__all__ = ["ChainFrame", "run_chain"]
 
 
 @dataclass
@@ -39,34 +39,6 @@ class ChainFrame:
     root_translation: np.ndarray  # (3,) float32
     joint_flags: np.ndarray      # (J,) uint8
     flags: int
-
-
-def skeleton_filter(p: SimpleNamespace) -> SkeletonFilter:
-    """The filter node's skeleton filter (``input: skeleton``) for parameters ``p``."""
-    return SkeletonFilter(SkeletonFilterConfig(
-        window=p.window, lag=p.lag, delta=p.delta, predict_delta=p.predict_delta, smooth=p.smooth,
-        reject_outliers=p.reject_outliers, gate_k=p.gate_k, gate_floor=p.gate_floor,
-        gate_initial=max(p.gate_initial, p.gate_floor),
-        max_rejected=p.max_rejected, confidence_threshold=p.confidence_threshold,
-        rest_delta=p.rest_delta or None, rest_speed=p.rest_speed,
-        motion_speed=max(p.motion_speed, p.rest_speed + 1e-6), rate_hz=p.rate or 30.0))
-
-
-def pose_filter(p: SimpleNamespace, n_joints: int) -> PoseFilter:
-    """The filter node's pose filter (``input: pose``) for parameters ``p``."""
-    return PoseFilter(n_joints, PoseFilterConfig(
-        window=p.window, lag=p.lag, delta=p.delta, predict_delta=p.predict_delta, smooth=p.smooth,
-        reject_outliers=p.reject_outliers, gate_k=p.gate_k,
-        gate_floor_rad=np.radians(p.gate_floor_deg), gate_floor_m=p.gate_floor,
-        max_rejected=p.max_rejected))
-
-
-def retargeter(rig, p: SimpleNamespace) -> Retargeter:
-    """The retarget node's retargeter for parameters ``p`` (``floor_height`` 'auto' or metres)."""
-    floor = None if p.floor_height == "auto" else float(p.floor_height)
-    return Retargeter(rig, p.method, camera_up=[float(v) for v in p.camera_up], contact_fix=p.contact_fix,
-                      hand_constraint=p.hand_constraint, joint_limits=p.joint_limits,
-                      min_confidence=p.min_confidence, low_confidence=p.low_confidence, floor_height=floor)
 
 
 class _FilterStage:
@@ -113,12 +85,15 @@ class _FilterStage:
 
 
 def run_chain(skeletons: Iterable, rig, clean: SimpleNamespace, retarget: SimpleNamespace,
-              filter: SimpleNamespace) -> Iterator[ChainFrame]:
+              filter: SimpleNamespace | None = None) -> Iterator[ChainFrame]:
     """Yield the /pose frames the graph publishes for ``skeletons`` (``messages.Skeleton``,
-    in order, with their stamps, sequence numbers and publishers as recorded)."""
-    clean_stage = _FilterStage(clean, lambda: skeleton_filter(clean))
-    rt = retargeter(rig, retarget)
-    pose_stage = _FilterStage(filter, lambda: pose_filter(filter, rig.n_joints))
+    in order, with their stamps, sequence numbers and publishers as recorded). ``filter``: the
+    parameters of a /pose filter stage after retarget, when the graph has one (the shipped graphs
+    do not: the retarget publishes /pose)."""
+    clean_stage = _FilterStage(clean, lambda: skeleton_filter_from_params(clean))
+    rt = retargeter_from_params(retarget, rig)
+    pose_stage = (_FilterStage(filter, lambda: pose_filter_from_params(filter, rig.n_joints))
+                  if filter is not None else None)
     raw_seq = 0
 
     def cleaned_to_poses(items) -> Iterator[ChainFrame]:
@@ -131,6 +106,10 @@ def run_chain(skeletons: Iterable, rig, clean: SimpleNamespace, retarget: Simple
             result = rt.step(positions, conf, src.stamp)
             raw = result.to_message(rig.name, src.stamp)
             raw_seq += 1
+            if pose_stage is None:
+                yield ChainFrame(stamp=float(src.stamp), rotations=raw.rotations, root_translation=raw.root_translation,
+                                 joint_flags=raw.joint_flags.astype(np.uint8), flags=int(raw.flags))
+                continue
             for f in pose_stage.feed(src.stamp, raw_seq, 1, (raw.rotations, raw.root_translation), raw):
                 yield _frame(f)
 
@@ -140,7 +119,7 @@ def run_chain(skeletons: Iterable, rig, clean: SimpleNamespace, retarget: Simple
         yield from cleaned_to_poses(clean_stage.feed(
             m.stamp, m.seq, m.publisher, (m.positions, m.confidence), m))
     yield from cleaned_to_poses(clean_stage.flush())
-    for f in pose_stage.flush():
+    for f in pose_stage.flush() if pose_stage is not None else ():
         yield _frame(f)
 
 

@@ -59,7 +59,7 @@ def chain_settings(settings: str, overrides: list[str]) -> tuple[dict, str]:
     for spec in desc.nodes:
         target = targets.get(spec.node_type, spec.node_type)
         if target == f"{FilterNode.__module__}:{FilterNode.__name__}":
-            stage = "clean" if spec.params.get("input", "pose") == "skeleton" else "filter"
+            stage = "clean" if spec.params.get("input", "skeleton") == "skeleton" else "filter"
         elif target == f"{RetargetNode.__module__}:{RetargetNode.__name__}":
             stage = "retarget"
         else:
@@ -75,15 +75,20 @@ def chain_settings(settings: str, overrides: list[str]) -> tuple[dict, str]:
     out = {}
     for stage in STAGES:
         if stage not in found:
+            if stage == "filter":   # a /pose filter after retarget is optional (the shipped graphs have none)
+                if by_stage[stage]:
+                    raise UserError(f"--set filter.…: {path} has no /pose filter node (input: pose)")
+                out[stage] = None
+                continue
             raise UserError(f"{path}: expected a {'retarget' if stage == 'retarget' else 'filter'} node "
                             f"for the '{stage}' stage"
                             + (" (input: skeleton)" if stage == "clean" else ""))
         params, where = found[stage]
         params.update(parse_assignments(declared[stage], by_stage[stage], f"--set {stage}"))
         out[stage] = validate(declared[stage], params, f"{where}: node for '{stage}'")
-    if out["clean"].input != "skeleton" or out["filter"].input != "pose":
+    if out["clean"].input != "skeleton" or (out["filter"] is not None and out["filter"].input != "pose"):
         raise UserError("--set: the clean stage filters skeletons and the filter stage poses (leave 'input' alone)")
-    if out["filter"].lag >= out["filter"].window or out["clean"].lag >= out["clean"].window:
+    if any(out[s] is not None and out[s].lag >= out[s].window for s in ("clean", "filter")):
         raise UserError("--set: parameter 'lag': expected < window")
     return out, out["retarget"].rig
 

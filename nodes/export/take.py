@@ -66,7 +66,8 @@ SOURCES = ("auto", "pose", "skeleton")
 def read_take(path: str | Path, rig, *, clean=None, retarget=None, filter=None, source: str = "auto",
               progress: Callable[[str, int, int | None], None] | None = None) -> Take:
     """Read the poses of ``path`` for ``rig`` (see the module doc). ``clean``/``retarget``/
-    ``filter`` are the node parameters for the /skeleton chain; ``source`` "pose" or "skeleton"
+    ``filter`` are the node parameters for the /skeleton chain (``filter``: a /pose filter after
+    retarget, None when the graph has none); ``source`` "pose" or "skeleton"
     insists on one topic ("auto": /pose when there is one); ``progress(stage, done, total)`` is
     called now and then (stage "read": messages so far; "chain": skeletons processed)."""
     if source not in SOURCES:
@@ -96,8 +97,8 @@ def read_take(path: str | Path, rig, *, clean=None, retarget=None, filter=None, 
         frames = [(m.stamp, m.rotations, m.root_translation, m.joint_flags, m.flags) for m in poses]
         source = "/pose"
     elif skeletons:
-        if clean is None or retarget is None or filter is None:
-            raise ValueError("a /skeleton bag needs the clean, retarget and filter parameters")
+        if clean is None or retarget is None:
+            raise ValueError("a /skeleton bag needs the clean and retarget parameters (and filter's, if any)")
         def fed():
             for k, m in enumerate(skeletons, 1):
                 yield m

@@ -16,33 +16,12 @@ import numpy as np
 
 import messages as msg
 from messages.joint_sets import NITE15, NITE15_JOINTS
-from nodes.retarget import METHODS, Retargeter
+from nodes.paths import resolve
+from nodes.retarget import METHODS
+from nodes.retarget.from_params import retargeter_from_params
 from nodes.retarget.input_guard import POLICIES
 from nodes.rig import load_rig
-from nodes.runtime import Node, Parameter, UserError
-from nodes.paths import resolve
-
-
-def retargeter_from_params(p, rig, where: str = "retarget") -> Retargeter:
-    """The :class:`Retargeter` a node with parameters ``p`` runs (benchmarks build the same one)."""
-    up = p.camera_up
-    if up == []:
-        up = None
-    elif (len(up) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in up)
-            or not 0 < float(np.linalg.norm(up)) < math.inf):
-        raise UserError(f"{where}: parameter 'camera_up': expected 3 numbers, not all zero, got {up!r}")
-    floor = None
-    if p.floor_height != "auto":
-        try:
-            floor = float(p.floor_height)
-        except ValueError:
-            floor = math.nan
-        if not math.isfinite(floor):
-            raise UserError(f"{where}: parameter 'floor_height': expected auto or metres, got {p.floor_height!r}")
-    return Retargeter(
-        rig, p.method, camera_up=None if up is None else [float(v) for v in up], contact_fix=p.contact_fix,
-        hand_constraint=p.hand_constraint, joint_limits=p.joint_limits, min_confidence=p.min_confidence,
-        low_confidence=p.low_confidence, floor_height=floor)
+from nodes.runtime import Node, Parameter
 
 
 class RetargetNode(Node):

@@ -52,9 +52,11 @@ from messages.joint_sets import J, NITE15_BONES  # noqa: E402
 from nodes.bag import sensor_model  # noqa: E402
 from nodes.bag.bvh import bvh_global_rotations_camera, bvh_positions_nite15, read_bvh  # noqa: E402
 from nodes.bag.importers import downsample_step  # noqa: E402
-from nodes.filter.node import FilterNode, pose_filter_from_params, skeleton_filter_from_params  # noqa: E402
+from nodes.filter.from_params import pose_filter_from_params, skeleton_filter_from_params  # noqa: E402
+from nodes.filter.node import FilterNode  # noqa: E402
 from nodes.retarget.constraints import hands_inside_body  # noqa: E402
-from nodes.retarget.node import RetargetNode, retargeter_from_params  # noqa: E402
+from nodes.retarget.from_params import retargeter_from_params  # noqa: E402
+from nodes.retarget.node import RetargetNode  # noqa: E402
 from nodes.rig import load_rig  # noqa: E402
 from nodes.rig.forward_kinematics import Kinematics, quaternions_to_matrices  # noqa: E402
 from nodes.runtime.launch import load_launch  # noqa: E402

@@ -98,7 +98,8 @@ def test_pose_bag_is_exported_as_recorded_with_gaps_held(pose_bag, tmp_path, rig
 
 def test_skeleton_settings_can_be_overridden_and_are_checked(tmp_path):
     stages, rig_path = chain_settings("launch/demo.yaml", ["clean.lag=2", "retarget.method=paper"])
-    assert stages["clean"].lag == 2 and stages["retarget"].method == "paper" and stages["filter"].lag == 0
+    assert stages["clean"].lag == 2 and stages["retarget"].method == "paper"
+    assert stages["filter"] is None  # the demo graph has no /pose filter after retarget
     assert rig_path.endswith("rigs/makehuman/rig.yaml")
     r = depthpuppet("export", "launch/demo_take.mcap", "--bvh", str(tmp_path / "x.bvh"), "--set", "clean.lag=99")
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "lag" in r.stderr, r.stderr
