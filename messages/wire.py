@@ -95,6 +95,20 @@ def _buffer(frame) -> memoryview:
     return memoryview(frame) if b is None else b
 
 
+#: a jump in sequence numbers larger than this is a restart or a forged number, not lost messages
+MAX_SEQUENCE_GAP = 1 << 20
+
+
+def sequence_gap(last: int, seq: int) -> int | None:
+    """Messages missing between sequence numbers ``last`` and ``seq`` of one publisher on one topic:
+    ``seq - last - 1``, or None when ``seq`` does not continue ``last`` (it went back, or jumped by
+    more than :data:`MAX_SEQUENCE_GAP`): a restart or a forgery, to re-base on rather than count
+    (one message with seq 2**63 must not add 9.2e18 to "missed" for good). ``seq == last`` is a
+    repeat, for the caller to drop."""
+    missing = seq - last - 1
+    return missing if 0 <= missing <= MAX_SEQUENCE_GAP else None
+
+
 def read_prefix(header_frame) -> tuple[int, float, float, int]:
     """``(seq, stamp, pub_time, publisher)`` from a header frame, without decoding the rest
     (for counting and skipping messages cheaply). Raises :class:`DecodeError` if it is no header."""

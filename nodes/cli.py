@@ -54,7 +54,7 @@ def _cmd_run(args) -> int:
     params = {}
     if args.params_json:
         params.update(json.loads(args.params_json))
-    params.update(parse_assignments(cls.parameters, args.param, f"node '{args.name or args.node}'"))
+    params.update(parse_assignments(cls.parameters, args.param, f"node '{args.name or default_node_name(args.node)}'"))
     remap = {}
     for item in args.remap:
         a, sep, b = item.partition(":=")
@@ -162,7 +162,12 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     # every node process starts through here: skip importing the bag/rig/oni verbs it won't use
     parser = build_parser(with_verbs=not (argv and argv[0] in CORE_COMMANDS))
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # `launch FILE --check name:=value`: launch args may come after the options too
+        if args.command == "launch" and all(":=" in a and not a.startswith("-") for a in extra):
+            args.args = [*args.args, *extra]
+        else:
+            parser.error(f"unrecognized arguments: {' '.join(extra)}")
     try:
         return int(args.func(args) or 0)
     except UserError as e:
@@ -172,6 +177,15 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    finally:
+        # the work is done: a late SIGINT/SIGTERM (sent while we stop) must not kill the process
+        # while the interpreter shuts down and its handlers are gone (it would exit with -15)
+        import signal
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                signal.signal(sig, signal.SIG_IGN)
+            except ValueError:  # not the main thread
+                pass
 
 
 if __name__ == "__main__":

@@ -30,6 +30,8 @@ was never closed reads the same way as one that was. Damage is reported as a
 
 from __future__ import annotations
 
+import ctypes
+import errno
 import io
 import json
 import os
@@ -38,13 +40,13 @@ import time
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Iterator, Sequence
+from typing import Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Header, Message as McapMessage, Metadata, Schema
-from mcap.data_stream import ReadDataStream
+from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message as McapMessage, Metadata, Schema
+from mcap.data_stream import ReadDataStream, RecordBuilder
 from mcap.stream_reader import CRCValidationError, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
@@ -131,12 +133,93 @@ def _ns(seconds: float) -> int:
     return max(0, int(round(seconds * 1e9))) if np.isfinite(seconds) else 0
 
 
+class BagWriteError(UserError):
+    """Writing a bag failed (disk full, I/O error, permission): the bag was closed with what it had."""
+
+
+_FALLOC_FL_KEEP_SIZE = 1
+try:
+    _libc = ctypes.CDLL(None, use_errno=True)
+    _fallocate = _libc.fallocate
+    _fallocate.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int64, ctypes.c_int64]
+except (OSError, AttributeError):  # not Linux/glibc: no reservation, the truncation fallback remains
+    _fallocate = None
+
+
+class _ReservedFile:
+    """The bag's file, written record by record, with disk space reserved ahead of the data.
+
+    Before every write of n bytes at offset p, ``fallocate(KEEP_SIZE)`` reserves [p, p + n + reserve)
+    (blocks beyond the end of the file, its size unchanged). When that fails (ENOSPC, EDQUOT) nothing
+    has been written: the file ends on a record boundary and the previous reservation still covers
+    ``reserve`` bytes past it — room for the pending chunk and the closing records. Where the file
+    system cannot reserve, a failed write is cut back to the last record boundary instead.
+    """
+
+    def __init__(self, path: Path, reserve: int) -> None:
+        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC, 0o644)
+        self.reserve = reserve
+        self.pos = 0               # end of the last complete write (always a record boundary)
+        self.can_reserve = _fallocate is not None
+        self.reserved_to = 0       # the reservation covers [0, reserved_to)
+        self.unwritten = b""       # the records of the write that failed
+
+    def _reserve(self, end: int) -> None:
+        if not self.can_reserve or end <= self.reserved_to:
+            return
+        if _fallocate(self.fd, _FALLOC_FL_KEEP_SIZE, 0, end) != 0:
+            err = ctypes.get_errno()
+            if err in (errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL):
+                self.can_reserve = False
+                return
+            raise OSError(err, os.strerror(err))
+        self.reserved_to = end
+
+    def write(self, data, *, use_reserve: bool = False) -> int:
+        view = memoryview(data).cast("B")
+        done = 0
+        try:
+            if not use_reserve:
+                self._reserve(self.pos + len(view) + self.reserve)
+            while done < len(view):
+                done += os.write(self.fd, view[done:])
+        except OSError:
+            self.unwritten = bytes(view)
+            os.ftruncate(self.fd, self.pos)  # no half record: readers stop at a clean boundary
+            os.lseek(self.fd, self.pos, os.SEEK_SET)
+            raise
+        self.pos += done
+        return done
+
+    def tell(self) -> int:
+        return self.pos
+
+    def flush(self) -> None:
+        pass  # every write went to the OS already
+
+    def close(self) -> None:
+        if self.fd < 0:
+            return
+        try:
+            os.ftruncate(self.fd, self.pos)  # give the reservation back
+        except OSError:
+            pass
+        os.close(self.fd)
+        self.fd = -1
+
+
 class BagWriter:
     """Write wire frames (or messages) to an MCAP bag.
 
     ``add_frames`` stores the frames as received (the recorder's path, no decode); ``add`` encodes a
     message first (the importers' path). ``close`` writes the summary and the footer; until then the
     file is readable up to the last flushed chunk (every ``chunk_size`` bytes or ``chunk_seconds``).
+
+    **Write errors** (disk full, I/O error, quota): the writer stops at once, saves the pending chunk
+    if the reserved space holds it, closes the bag (a ``depthpuppet.recording`` record saying why,
+    data end, footer) and raises :class:`BagWriteError` — one line saying what was kept. The bag is
+    then a complete MCAP file that any reader opens without flags; at most the messages of the
+    chunk in progress (``chunk_seconds``) are lost when it did not fit.
     """
 
     def __init__(self, path: str | Path, *, chunk_size: int = 256 * 1024, chunk_seconds: float = 1.0,
@@ -145,20 +228,81 @@ class BagWriter:
         if compression not in COMPRESSION:
             raise UserError(f"{path}: compression {compression!r}: expected one of {sorted(COMPRESSION)}")
         try:
-            self._file = open(self.path, "wb")
+            if self.path.is_dir():
+                raise IsADirectoryError(errno.EISDIR, "is a directory")
+            # room for a chunk of chunk_size with one large message in it, and the closing records
+            self._file = _ReservedFile(self.path, chunk_size + (256 << 10))
         except OSError as e:
             raise UserError(f"{path}: cannot write: {e.strerror}") from None
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=COMPRESSION[compression])
-        self._writer.start(profile=PROFILE, library=library)
-        self._file.flush()
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._chunk_seconds = chunk_seconds
         self._last_flush = time.monotonic()
         self._seq: dict[str, int] = {}
         self.message_count = 0
+        self.saved_count = 0           # messages in chunks that reached the file
+        self.saved_log_time = 0.0      # the latest log_time among them
+        self._pending_log_time = 0.0
         self.closed = False
+        self.error: BagWriteError | None = None
+        #: metadata written as ``depthpuppet.recording`` if the bag has to be closed after an error
+        self.summary: Callable[[], dict[str, str]] | None = None
+        self._guarded(self._writer.start, PROFILE, library)
 
+    # ------------------------------------------------------------------ write errors
+    def _guarded(self, fn: Callable, *args, **kwargs):
+        if self.error is not None:
+            raise self.error
+        before = self._file.pos
+        try:
+            out = fn(*args, **kwargs)
+        except OSError as e:
+            raise self._abort(e) from None
+        if self._file.pos != before:  # a chunk (and what came before it) is in the file now
+            self.saved_count, self.saved_log_time = self.message_count, self._pending_log_time
+        return out
+
+    def _abort(self, error: OSError) -> BagWriteError:
+        """Close the bag after a failed write; return the one-line error to raise."""
+        failed_at = time.time()
+        pending = self.message_count - self.saved_count
+        kept_pending = False
+        builder = RecordBuilder()
+        unwritten = self._file.unwritten
+        if pending and unwritten and len(unwritten) + (64 << 10) <= self._file.reserved_to - self._file.pos:
+            # the write that failed held whole records (the chunk in progress): the reservation has room
+            try:
+                self._file.write(unwritten, use_reserve=True)
+                kept_pending = True
+            except OSError:
+                pass
+        lost = 0 if kept_pending else pending
+        saved = self.message_count - lost
+        last_saved = self._pending_log_time if kept_pending else self.saved_log_time
+        reason = error.strerror or str(error)
+        meta = dict(self.summary() if self.summary else {})
+        meta.update(stopped_by=f"write error: {reason}", failed_at=f"{failed_at:.6f}", messages_saved=str(saved),
+                    messages_lost_at_stop=str(lost), last_saved_log_time=f"{last_saved:.6f}")
+        closed = False
+        try:
+            Metadata(name=RECORDING_METADATA, metadata={k: str(v) for k, v in meta.items()}).write(builder)
+            DataEnd(data_section_crc=0).write(builder)
+            Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(builder)
+            self._file.write(builder.end() + MAGIC, use_reserve=True)
+            closed = True
+        except OSError:
+            pass  # the file still ends on a record boundary: readable, reported as not closed
+        self._file.close()
+        self.closed = True
+        behind = f", {failed_at - last_saved:.2f} s before the failure" if saved and last_saved else ""
+        self.error = BagWriteError(
+            f"{self.path}: write failed ({reason}): stopped after {self.message_count} messages; "
+            f"{'closed the bag' if closed else 'the bag is not closed but readable'} with {saved} of them "
+            f"(the last{behind})" + (f"; {lost} in the last chunk were lost" if lost else ""))
+        return self.error
+
+    # ------------------------------------------------------------------ writing
     def channel(self, topic: str, type_name: str, latched: bool = False) -> int:
         """The channel id for ``topic`` (created on first use)."""
         cid = self._channels.get(topic)
@@ -166,22 +310,24 @@ class BagWriter:
             sid = self._schemas.get(type_name)
             if sid is None:
                 spec = msg.TYPES[type_name].spec
-                sid = self._writer.register_schema(type_name, SCHEMA_ENCODING, schema_json(spec))
+                sid = self._guarded(self._writer.register_schema, type_name, SCHEMA_ENCODING, schema_json(spec))
                 self._schemas[type_name] = sid
-            cid = self._writer.register_channel(
-                topic, MESSAGE_ENCODING, sid, {"latched": "true" if latched else "false", "type": type_name})
+            cid = self._guarded(self._writer.register_channel,
+                                topic, MESSAGE_ENCODING, sid, {"latched": "true" if latched else "false", "type": type_name})
             self._channels[topic] = cid
         return cid
 
     def add_frames(self, topic: str, frames: Sequence, log_time: float, *, header: HeaderInfo | None = None,
                    latched: bool = False) -> HeaderInfo:
         """Store one message given as its wire frames (header + arrays). Returns its parsed header."""
+        if self.error is not None:
+            raise self.error
         h = header or read_header(frames[0])
         cid = self.channel(topic, h.type_name, latched)
-        self._writer.add_message(cid, log_time=_ns(log_time), data=pack_frames(frames),
-                                 publish_time=_ns(h.pub_time), sequence=h.seq & 0xFFFFFFFF)
         self.message_count += 1
-        self._file.flush()  # chunks the writer finished go to the OS now (crash safety)
+        self._pending_log_time = log_time
+        self._guarded(self._writer.add_message, cid, log_time=_ns(log_time), data=pack_frames(frames),
+                      publish_time=_ns(h.pub_time), sequence=h.seq & 0xFFFFFFFF)
         if self._chunk_seconds and time.monotonic() - self._last_flush > self._chunk_seconds:
             self.flush()
         return h
@@ -196,19 +342,22 @@ class BagWriter:
         self.add_frames(topic, frames, t, latched=latched)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
-        self._writer.add_metadata(name, {k: str(v) for k, v in data.items()})
+        self._guarded(self._writer.add_metadata, name, {k: str(v) for k, v in data.items()})
 
     def flush(self) -> None:
         """Close the open chunk and hand everything to the OS."""
-        self._writer.flush()
+        self._guarded(self._writer.flush)
         self._last_flush = time.monotonic()
 
     def close(self, metadata: dict[str, str] | None = None) -> None:
         if self.closed:
             return
+        if metadata is None and self.summary is not None:
+            metadata = self.summary()
+        self.flush()  # the chunk in progress first: if the disk is full, the failed write holds it
         if metadata:
             self.add_metadata(RECORDING_METADATA, metadata)
-        self._writer.finish()
+        self._guarded(self._writer.finish)
         self._file.close()
         self.closed = True
 
@@ -216,7 +365,13 @@ class BagWriter:
         return self
 
     def __exit__(self, *exc) -> None:
-        self.close()
+        if exc[0] is None:
+            self.close()
+        elif not self.closed:  # an error while writing: keep the file readable, report that error
+            try:
+                self.close()
+            except UserError:
+                pass
 
 
 @dataclass(frozen=True)
@@ -268,14 +423,19 @@ class BagReader:
     def __init__(self, path: str | Path, *, allow_truncated: bool = False) -> None:
         self.path = Path(path)
         self.allow_truncated = allow_truncated
+        if self.path.is_dir():
+            raise UserError(f"{path}: is a folder, expected an MCAP bag file")
         try:
             self.size = os.path.getsize(self.path)
         except OSError as e:
             raise UserError(f"{path}: cannot read: {e.strerror}") from None
         if self.size == 0:
             raise UserError(f"{path}: byte 0: file is empty, expected an MCAP bag")
-        with open(self.path, "rb") as f:
-            magic = f.read(len(MAGIC))
+        try:
+            with open(self.path, "rb") as f:
+                magic = f.read(len(MAGIC))
+        except OSError as e:
+            raise UserError(f"{path}: cannot read: {e.strerror}") from None
         if magic != MAGIC[:len(magic)] or len(magic) < len(MAGIC):
             what = "file too short for the MCAP magic" if magic == MAGIC[:len(magic)] else "not an MCAP file (bad magic)"
             raise UserError(f"{path}: byte 0: {what}")

@@ -88,15 +88,29 @@ class BvhClip:
         return self.joint_names.index(name)
 
 
+def _channel_name(names: list[str], channels: list[tuple[str, ...]], column: int) -> str:
+    """``"joint Hips, Xposition"`` for a column of the MOTION data."""
+    for name, chans in zip(names, channels):
+        if column < len(chans):
+            return f"joint {name}, {chans[column]}"
+        column -= len(chans)
+    return "beyond the channels"
+
+
 def read_bvh(path: str | Path, unit_m: float | None = None) -> BvhClip:
     """Parse a BVH file. Raises :class:`UserError` naming the file and line on malformed input.
 
     ``unit_m`` (metres per file unit) is inferred by :func:`detect_unit_m` unless given."""
     path = Path(path)
     try:
-        text = path.read_text()
+        data = path.read_bytes()
     except OSError as exc:
         raise UserError(f"{path}: cannot read BVH file ({exc.strerror})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        raise UserError(f"{path}: line {line}: not a text file (byte {e.start} is not UTF-8)") from None
     lines = text.splitlines()
     names: list[str] = []
     parents: list[int] = []
@@ -185,10 +199,19 @@ def read_bvh(path: str | Path, unit_m: float | None = None) -> BvhClip:
     if i >= len(lines):
         raise UserError(f"{path}: no MOTION section")
     try:
-        n_frames = int(lines[i + 1].split(":")[1])
-        frame_time = float(lines[i + 2].split(":")[1])
+        frames_key, frames_text = lines[i + 1].split(":", 1)
+        time_key, time_text = lines[i + 2].split(":", 1)
+        if frames_key.strip().lower() != "frames" or time_key.strip().lower() != "frame time":
+            raise ValueError
+        n_frames = int(frames_text)
+        frame_time = float(time_text)
     except (IndexError, ValueError):
         raise UserError(f"{path}: line {i + 2}: expected 'Frames: N' and 'Frame Time: S'") from None
+    if n_frames < 1:
+        raise UserError(f"{path}: line {i + 2}: Frames: {n_frames}: expected at least 1 frame")
+    if not (np.isfinite(frame_time) and 1e-5 <= frame_time <= 10.0):
+        raise UserError(f"{path}: line {i + 3}: Frame Time: {time_text.strip()}: expected seconds per frame "
+                        "between 0.00001 and 10 (e.g. 0.0083333 for 120 fps)")
     starts = np.cumsum([0] + [len(c) for c in channels])
     n_channels = int(starts[-1])
     rows = [ln for ln in lines[i + 3:] if ln.strip()]
@@ -202,7 +225,21 @@ def read_bvh(path: str | Path, unit_m: float | None = None) -> BvhClip:
     try:
         frames = np.array(values, dtype=np.float64).reshape(n_frames, n_channels)
     except ValueError:
+        for k, row in enumerate(values):  # name the line and field
+            for c, v in enumerate(row):
+                try:
+                    float(v)
+                except ValueError:
+                    raise UserError(f"{path}: line {i + 4 + k}: MOTION: value {c + 1} ({_channel_name(names, channels, c)}) "
+                                    f"is {v[:20]!r}, not a number") from None
         raise UserError(f"{path}: MOTION: non-numeric value in frame data") from None
+    bad = ~np.isfinite(frames)
+    if bad.any():
+        k, c = map(int, np.argwhere(bad)[0])
+        raise UserError(f"{path}: line {i + 4 + k}: MOTION: value {c + 1} ({_channel_name(names, channels, c)}) is "
+                        f"{values[k][c]!r}; every value must be a finite number ({int(bad.sum())} are not)")
+    if not np.isfinite(np.array(offsets, dtype=np.float64)).all():
+        raise UserError(f"{path}: HIERARCHY: an OFFSET is not a finite number")
     offsets_arr = np.array(offsets, dtype=np.float64)
     parents_arr = np.array(parents, dtype=np.int64)
     if unit_m is None:

@@ -10,7 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from messages import read_prefix
+from messages import DecodeError, read_prefix
+from messages.wire import sequence_gap
+
+from nodes.errors import UserError
 
 from .bagfile import BagReader
 
@@ -59,20 +62,23 @@ def bag_info(path: str | Path, allow_truncated: bool = False) -> BagInfo:
     reader = BagReader(path, allow_truncated=allow_truncated)
     topics: dict[str, TopicInfo] = {}
     last_seq: dict[tuple[str, int], int] = {}
-    for m in reader.messages():
+    for number, m in enumerate(reader.messages(), 1):
         ti = topics.get(m.topic)
         if ti is None:
             ti = topics[m.topic] = TopicInfo(m.topic, m.type_name, m.latched, first=m.log_time)
         ti.count += 1
         ti.last = m.log_time
-        seq, _stamp, _pub_time, publisher = read_prefix(m.frames[0])
+        try:
+            seq, _stamp, _pub_time, publisher = read_prefix(m.frames[0])
+        except DecodeError as e:
+            raise UserError(f"{path}: message {number} (on {m.topic}): unreadable header frame ({e})") from None
         key = (m.topic, publisher)
         prev = last_seq.get(key)
         if prev is None:
             ti.publishers += 1
-        elif seq > prev + 1:
-            ti.gaps += seq - prev - 1
-        last_seq[key] = max(seq, prev or 0)
+        elif seq != prev:
+            ti.gaps += sequence_gap(prev, seq) or 0  # a restart or a forged number re-bases
+        last_seq[key] = seq
     s = reader.scan
     return BagInfo(Path(path), s.file_size, s.closed, s.truncated_at, s.library, topics, s.metadata)
 

@@ -49,6 +49,8 @@ class RecordNode(Node):
         if p.chunk_seconds:
             self.timer(p.chunk_seconds, self.recorder.flush)
         self.timer(1.0, self._update_diagnostics)
+        if p.topics:
+            self.timer(3.0, self._warn_unpublished, oneshot=True)
         self.log.info("recording %s to %s", ", ".join(p.topics) or "every topic", self.output)
 
     def _is_latched(self, topic: str) -> bool:
@@ -58,6 +60,14 @@ class RecordNode(Node):
                           for r in self._directory.records() if topic in r.publishes)
             self._latched[topic] = latched
         return latched
+
+    def _warn_unpublished(self) -> None:
+        """A typo (``/skelton``) records nothing: say so instead of writing an empty bag in silence."""
+        known = self._directory.records() and self._directory.topics()
+        for topic in self.params.topics:
+            if topic not in self.recorder.topics and not (known or {}).get(topic, {}).get("publishers"):
+                self.log.warning("no node publishes %s (yet); topics with publishers: %s", topic,
+                                 ", ".join(t for t, i in (known or {}).items() if i["publishers"]) or "none")
 
     def on_frames(self, topic: str, frames: list) -> None:
         if topic in self._exclude:
@@ -71,7 +81,9 @@ class RecordNode(Node):
     def teardown(self) -> None:
         if not hasattr(self, "recorder"):
             return
-        self.recorder.close()
         r = self.recorder
+        if r.writer.error is not None:
+            return  # the error was reported (one line) and the bag closed when it happened
+        r.close()
         self.log.info("wrote %s: %d messages on %d topics, %d gap(s)%s", self.output, r.received, len(r.topics),
                       r.gaps, "".join(f"; {t}: {c.gaps} missing" for t, c in sorted(r.topics.items()) if c.gaps))

@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
-from .bagfile import BagWriter, read_header
+from messages.wire import sequence_gap
 
+from .bagfile import BagWriter, read_header
 
 @dataclass
 class TopicCounts:
@@ -30,6 +31,7 @@ class Recorder:
     def __init__(self, path: str | Path, *, is_latched: Callable[[str], bool] = lambda t: False,
                  chunk_size: int = 256 * 1024, chunk_seconds: float = 1.0, compression: str = "none") -> None:
         self.writer = BagWriter(path, chunk_size=chunk_size, chunk_seconds=chunk_seconds, compression=compression)
+        self.writer.summary = self.summary  # written into the bag also when a write error stops it
         self.is_latched = is_latched
         self.topics: dict[str, TopicCounts] = {}
         self.rejected = 0
@@ -46,8 +48,8 @@ class Recorder:
         if counts is None:
             counts = self.topics[topic] = TopicCounts()
         last = counts.last_seq.get(header.publisher)
-        if last is not None and header.seq > last + 1:
-            counts.gaps += header.seq - last - 1
+        if last is not None and header.seq != last:
+            counts.gaps += sequence_gap(last, header.seq) or 0  # a restart or forgery re-bases
         counts.last_seq[header.publisher] = header.seq
         counts.received += 1
         self.writer.add_frames(topic, frames, time.time() if received is None else received,

@@ -23,7 +23,15 @@ include's ``args``, the including file's arg of the same name, then their own de
 
 Any mistake — YAML syntax, unknown node type, unknown or ill-typed parameter, missing arg,
 duplicate node name, include cycle — raises one :class:`UserError` naming file and line, and
-nothing is started.
+nothing is started. The loader's input is bounded, so that no file can hang it or exhaust memory:
+at most :data:`MAX_FILE_BYTES` of UTF-8 text, :data:`MAX_DEPTH` levels of nesting, integers of
+:data:`MAX_DIGITS` digits and :data:`MAX_NODES` YAML nodes after expanding aliases (an alias
+bomb — "billion laughs" — is refused before it is built).
+
+**Exit status** of a launch: 0 when the graph ran complete to its end (Ctrl-C, or a required node
+finished); 1 when a required node failed, or when a node failed during the run and was not back
+up for :data:`Launcher.RECOVERED_AFTER` seconds when the launch ended — a graph that starved (the
+viewer idle-exits because the retarget died) is not a success.
 """
 
 from __future__ import annotations
@@ -104,12 +112,69 @@ class LaunchDescription:
     files: list[Path] = field(default_factory=list)
 
 
+MAX_FILE_BYTES = 1 << 20
+MAX_DEPTH = 64
+MAX_DIGITS = 100
+MAX_NODES = 200_000
+
+
+def _construct_int(loader, node):
+    digits = sum(c.isdigit() for c in node.value)
+    if digits > MAX_DIGITS:
+        raise yaml.constructor.ConstructorError(None, None, f"a number of {digits} digits (at most {MAX_DIGITS})",
+                                                node.start_mark)
+    return yaml.constructor.SafeConstructor.construct_yaml_int(loader, node)
+
+
+_Loader.add_constructor("tag:yaml.org,2002:int", _construct_int)
+
+
+def _check_bounds(text: str, path: Path) -> None:
+    """Walk the YAML events (no recursion, no objects built): refuse deep nesting and alias
+    expansion beyond the bounds before the composer (recursive) or the substitution sees them."""
+    depth, total = 0, 0
+    sizes: dict[str, int] = {}
+    open_anchors: list[tuple[str | None, int]] = []
+    for event in yaml.parse(text, Loader=_Loader):
+        if isinstance(event, (yaml.ScalarEvent, yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+            total += 1
+            if isinstance(event, yaml.ScalarEvent):
+                if event.anchor:
+                    sizes[event.anchor] = 1
+            else:
+                depth += 1
+                open_anchors.append((event.anchor, total))
+                if depth > MAX_DEPTH:
+                    raise UserError(f"{path}:{event.start_mark.line + 1}: nested more than {MAX_DEPTH} levels deep")
+        elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+            depth -= 1
+            anchor, start = open_anchors.pop()
+            if anchor:
+                sizes[anchor] = total - start + 1
+        elif isinstance(event, yaml.AliasEvent):
+            total += sizes.get(event.anchor, 1)
+        if total > MAX_NODES:
+            raise UserError(f"{path}:{event.start_mark.line + 1}: more than {MAX_NODES} values once aliases "
+                            "are expanded (an alias bomb?)")
+
+
 def _read_yaml(path: Path) -> Any:
     try:
-        text = path.read_text()
+        if path.is_dir():
+            raise IsADirectoryError(21, "is a directory")
+        with open(path, "rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
     except OSError as e:
         raise UserError(f"{path}: cannot read launch file ({e.strerror})") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise UserError(f"{path}: launch file larger than {MAX_FILE_BYTES >> 20} MiB")
     try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        raise UserError(f"{path}:{line}: not UTF-8 text (byte {e.start}: 0x{data[e.start]:02x})") from None
+    try:
+        _check_bounds(text, path)
         return yaml.load(text, Loader=_Loader)
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
@@ -117,6 +182,8 @@ def _read_yaml(path: Path) -> Any:
         raise UserError(f"{path}{line}: YAML syntax error: {e.problem or e.context}") from None
     except yaml.YAMLError as e:
         raise UserError(f"{path}: YAML error: {e}") from None
+    except (ValueError, RecursionError, MemoryError) as e:  # a constructor's limits, past the checks above
+        raise UserError(f"{path}: cannot read launch file: {type(e).__name__}: {str(e)[:200]}") from None
 
 
 def _substitute(value: Any, args: dict[str, str], path: Path, line: int) -> Any:
@@ -295,12 +362,15 @@ class _Proc:
         self.next_start = 0.0
         self.started_at = 0.0
         self.done = False
+        self.failure = ""          # the last failure during the run ("killed by SIGKILL", "status 3")
 
 
 class Launcher:
     """Starts the nodes of a :class:`LaunchDescription` and supervises them."""
 
     STOP_GRACE = 1.5  # seconds between SIGINT and SIGKILL; all stopped within 2 s
+    #: a node that failed counts as recovered once its respawn has run this long
+    RECOVERED_AFTER = 10.0
 
     def __init__(self, desc: LaunchDescription, out=None) -> None:
         self.desc = desc
@@ -351,7 +421,19 @@ class Launcher:
                 time.sleep(0.05)
         finally:
             self._stop_all()
+        self._judge_failures()
         return self.exit_code
+
+    def _judge_failures(self) -> None:
+        """Non-zero when a node failed during the run and the graph was not whole again at the end."""
+        now = time.monotonic()
+        broken = [p for p in self.procs if p.failure and not (
+            p.popen is not None and p.spec.respawn and now - p.started_at >= self.RECOVERED_AFTER)]
+        if broken and self.exit_code == 0:
+            self.exit_code = 1
+            self.say("launch", "exit status 1: " + "; ".join(
+                f"node '{p.spec.name}' failed ({p.failure})" + (" and was not back up" if p.spec.respawn else "")
+                for p in broken) + " — the graph did not run complete")
 
     def _supervise(self) -> bool:
         """One round of supervision; True when the launch should end."""
@@ -368,7 +450,11 @@ class Launcher:
                 continue
             p.reader.join(timeout=1.0)
             s = p.spec
-            self.say("launch", f"node '{s.name}' exited with status {code}")
+            how = f"killed by {signal.Signals(-code).name}" if code < 0 and -code in signal.valid_signals() \
+                else f"status {code}"
+            self.say("launch", f"node '{s.name}' exited with {how}")
+            if code != 0 and not self._stop_requested:
+                p.failure = how
             if s.required:
                 self.exit_code = 0 if code == 0 else 1
                 self.say("launch", f"required node '{s.name}' {'finished' if code == 0 else 'failed'}: stopping")

@@ -27,7 +27,7 @@ from zmq.utils.monitor import recv_monitor_message
 import messages
 from messages import Message
 
-from . import params as _params
+from . import auth, params as _params
 from .discovery import Directory, NodeRecord
 from nodes.errors import UserError
 from .transport import Publisher, Subscription, bind_publisher_sockets
@@ -368,6 +368,8 @@ class Node:
             "rss_mb": round(ru.ru_maxrss / 1024, 1),
             **self.diagnostics_extra,
         }
+        if auth.refused() is not None:
+            stats["curve_refused"] = auth.refused()
         self._diag.publish(messages.Diagnostics(
             node=self.name, pid=os.getpid(), uptime=time.time() - self._started, stats=stats, stamp=time.time()))
 

@@ -74,6 +74,25 @@ def format_message(m: messages.Message, full: bool) -> str:
     return "\n".join(lines)
 
 
+#: how long echo/hz wait for a publisher of their topic before saying there is none
+UNKNOWN_TOPIC_AFTER = 3.0
+
+
+def _warn_if_unpublished(node: Node, topic: str) -> None:
+    """A typo (``/poses``) would wait silently forever: after a few seconds without a publisher,
+    say so on stderr, with the topics that do have one (and keep waiting: it may still start)."""
+    def check() -> None:
+        d = Directory()
+        d.records()
+        topics = {t: i for t, i in d.topics().items() if i["publishers"]}
+        if topic not in topics:
+            near = [t for t in topics if t.rstrip("s") == topic.rstrip("s") or t.startswith(topic) or topic.startswith(t)]
+            hint = f" — did you mean {near[0]}?" if near else ""
+            print(f"warning: no node publishes {topic} yet{hint} (topics with publishers: "
+                  f"{', '.join(topics) or 'none'}); still waiting", file=sys.stderr, flush=True)
+    node.timer(UNKNOWN_TOPIC_AFTER, check, oneshot=True)
+
+
 class _Echo(Node):
     def __init__(self, topic: str, count: int, full: bool) -> None:
         super().__init__(name=f"_echo_{os.getpid()}", node_type="echo")
@@ -81,6 +100,7 @@ class _Echo(Node):
 
     def setup(self) -> None:
         self.subscribe(self.topic, None, self.on_message, queue=100)
+        _warn_if_unpublished(self, self.topic)
 
     def on_message(self, m: messages.Message) -> None:
         print(format_message(m, self.full), flush=True)
@@ -99,6 +119,7 @@ class _Hz(Node):
         # raw: counting needs no decoding, so hz keeps up with any topic
         self.sub = self.subscribe(self.topic, None, self.on_message, queue=1000, raw=True)
         self.timer(1.0, self.report)
+        _warn_if_unpublished(self, self.topic)
 
     def on_message(self, topic: str, frames) -> None:
         self.times.append(time.monotonic())

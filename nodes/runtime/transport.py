@@ -17,11 +17,13 @@ subscribers are unaffected.
 subscription as it arrives and re-sends the last message of a latched topic at once. The
 subscribers that already had it drop the repeat by its (publisher, sequence number).
 
-**Exposure.** Endpoints are ``ipc://`` files in the graph directory (mode 0700) by default, or
-``tcp://127.0.0.1:<random>`` when the path would be too long. ``DEPTHPUPPET_TRANSPORT=tcp`` binds
+**Exposure.** Endpoints are ``ipc://`` files in the graph directory (mode 0700) by default (in a
+short per-user folder when that path would pass the socket-path limit; never tcp in silence). ``DEPTHPUPPET_TRANSPORT=tcp`` binds
 tcp instead, on ``DEPTHPUPPET_BIND`` (default ``127.0.0.1``); binding anything but loopback
 requires CURVE keys (``DEPTHPUPPET_CURVE_KEYS``, made by ``depthpuppet keys generate``) unless
-``DEPTHPUPPET_INSECURE=1`` says otherwise on purpose. Every receiving socket has a maximum message
+``DEPTHPUPPET_INSECURE=1`` says otherwise on purpose. CURVE servers authenticate their clients
+(:mod:`nodes.runtime.auth`: ZAP with ``DEPTHPUPPET_CURVE_AUTHORIZED``, by default the graph key
+only); a subscriber's client key is ``DEPTHPUPPET_CURVE_CLIENT_KEYS``, by default the graph key. Every receiving socket has a maximum message
 size (``DEPTHPUPPET_MAX_MESSAGE_BYTES``, default 256 MiB) so a rogue peer cannot exhaust memory.
 """
 
@@ -38,8 +40,12 @@ import zmq
 
 import messages
 from messages import DecodeError, Message, decode, encode, read_prefix, topic_frame
+from messages.wire import sequence_gap
 
 from nodes.errors import UserError
+
+from . import auth
+from .discovery import endpoint_dir
 
 POLICIES = ("reliable", "latest")
 # plain ints: pyzmq's enum constants cost a conversion on every call in the hot path
@@ -60,6 +66,13 @@ def max_message_bytes() -> int:
 def read_curve_keys(path: str) -> tuple[bytes, bytes]:
     """``(public, secret)`` Z85 keys from a key file written by ``depthpuppet keys generate``."""
     p = Path(path)
+    try:
+        st = p.stat()
+    except OSError as e:
+        raise UserError(f"{path}: cannot read the CURVE key file ({e.strerror})") from None
+    if st.st_mode & 0o077 or st.st_uid != os.getuid():
+        raise UserError(f"{path}: the secret key is {'readable by others (mode %04o)' % (st.st_mode & 0o777) if st.st_mode & 0o077 else 'owned by another user'}; "
+                        f"chmod 600 it (as ssh requires for private keys)")
     try:
         lines = dict(line.split(":", 1) for line in p.read_text().splitlines() if ":" in line)
         public, secret = lines["public"].strip().encode(), lines["secret"].strip().encode()
@@ -84,6 +97,12 @@ def _curve() -> tuple[bytes, bytes] | None:
     return read_curve_keys(path) if path else None
 
 
+def _client_curve(graph: tuple[bytes, bytes]) -> tuple[bytes, bytes]:
+    """This process's client key pair: its own, or the graph's (which the servers authorize)."""
+    path = os.environ.get("DEPTHPUPPET_CURVE_CLIENT_KEYS")
+    return read_curve_keys(path) if path else graph
+
+
 def bind_publisher_sockets(ctx: zmq.Context, graph_dir: Path, name: str, instance: str) -> tuple[list[zmq.Socket], dict[str, str]]:
     """Bind the node's two XPUB sockets; return them and their endpoints by policy."""
     transport = os.environ.get("DEPTHPUPPET_TRANSPORT", "ipc")
@@ -95,6 +114,7 @@ def bind_publisher_sockets(ctx: zmq.Context, graph_dir: Path, name: str, instanc
     if transport == "tcp" and not loopback and curve is None and os.environ.get("DEPTHPUPPET_INSECURE") != "1":
         raise UserError(f"DEPTHPUPPET_BIND={host}: binding beyond loopback needs CURVE keys "
                         "(DEPTHPUPPET_CURVE_KEYS=FILE) or DEPTHPUPPET_INSECURE=1")
+    guard = auth.guard(ctx, curve[0]) if curve else None  # ZAP before any CURVE server binds
     sockets, endpoints = [], {}
     hwm = {"reliable": _env_int("DEPTHPUPPET_SNDHWM", 200), "latest": 1}
     for policy in POLICIES:
@@ -105,12 +125,14 @@ def bind_publisher_sockets(ctx: zmq.Context, graph_dir: Path, name: str, instanc
         if curve:
             s.curve_server = True
             s.curve_publickey, s.curve_secretkey = curve
-        safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in name.strip("/"))
-        path = graph_dir / "ep" / f"{safe[:24]}-{os.getpid()}-{instance}-{policy[0]}.sock"
-        if transport == "ipc" and len(str(path)) < 100:
-            s.bind(f"ipc://{path}")
+            s.zap_domain = auth.DOMAIN
+            guard.watch(s)
+        if transport == "ipc":
+            # endpoint_dir keeps the path under the socket-path limit: never a silent fall-back to tcp
+            safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in name.strip("/"))
+            s.bind(f"ipc://{endpoint_dir(graph_dir) / f'{safe[:16]}-{os.getpid()}-{instance}-{policy[0]}.sock'}")
         else:
-            s.bind(f"tcp://{host if transport == 'tcp' else '127.0.0.1'}:0")
+            s.bind(f"tcp://{host}:0")
         ep = s.getsockopt_string(zmq.LAST_ENDPOINT)
         if transport == "tcp" and not loopback:
             advertise = os.environ.get("DEPTHPUPPET_ADVERTISE") or os.uname().nodename
@@ -129,6 +151,7 @@ class Stats:
         self.skipped = 0    # arrived but superseded by a newer one ("latest" subscriptions)
         self.rejected = 0   # malformed
         self.disconnects = 0  # connections ZeroMQ dropped (e.g. an oversized message)
+        self.resets = 0     # sequence numbers that went back or leapt (a restart, a forgery)
         self.times: deque[float] = deque(maxlen=300)
         self.latency: deque[float] = deque(maxlen=300)  # receipt - source stamp, seconds
         self.hop: deque[float] = deque(maxlen=300)      # receipt - publish time, seconds
@@ -147,6 +170,8 @@ class Stats:
             out["skipped"] = self.skipped
         if self.disconnects:
             out["disconnects"] = self.disconnects
+        if self.resets:
+            out["sequence_resets"] = self.resets
         for key, values in (("latency_ms", self.latency), ("hop_ms", self.hop)):
             if values:
                 a = np.fromiter(values, float) * 1e3
@@ -246,7 +271,7 @@ class Subscription:
         curve = _curve()
         if curve:
             self.sock.curve_serverkey = curve[0]
-            self.sock.curve_publickey, self.sock.curve_secretkey = zmq.curve_keypair()
+            self.sock.curve_publickey, self.sock.curve_secretkey = _client_curve(curve)
         self.sock.setsockopt(zmq.SUBSCRIBE, b"" if topic == "*" else topic_frame(topic))
 
     def connect(self, endpoints: set[str]) -> None:
@@ -290,9 +315,13 @@ class Subscription:
         key = publisher if self.topic != "*" else (bytes(frames[0]), publisher)
         last = self.last_seq.get(key)
         if last is not None:
-            if seq <= last:
+            if seq == last:
                 return False
-            self.stats.missed += seq - last - 1
+            missing = sequence_gap(last, seq)
+            if missing is None:  # went back or leapt: a restart or a forged number, not losses
+                self.stats.resets += 1
+            else:
+                self.stats.missed += missing
         self.last_seq[key] = seq
         now = time.time()
         st = self.stats
