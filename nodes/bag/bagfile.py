@@ -295,11 +295,12 @@ class BagWriter:
             pass  # the file still ends on a record boundary: readable, reported as not closed
         self._file.close()
         self.closed = True
-        behind = f", {failed_at - last_saved:.2f} s before the failure" if saved and last_saved else ""
+        behind = failed_at - last_saved
+        upto = f", up to {behind:.2f} s before the failure" if saved and 0 <= behind < 86400 else ""
         self.error = BagWriteError(
             f"{self.path}: write failed ({reason}): stopped after {self.message_count} messages; "
-            f"{'closed the bag' if closed else 'the bag is not closed but readable'} with {saved} of them "
-            f"(the last{behind})" + (f"; {lost} in the last chunk were lost" if lost else ""))
+            f"{'closed the bag' if closed else 'the bag is not closed but readable'}, keeping {saved} of them{upto}"
+            + (f"; the {lost} of the chunk in progress were lost" if lost else ""))
         return self.error
 
     # ------------------------------------------------------------------ writing
