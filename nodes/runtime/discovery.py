@@ -78,7 +78,7 @@ def graph_dir() -> Path:
     if env:
         d = private_dir(Path(env), follow=True)
     else:
-        domain = os.environ.get("DEPTHPUPPET_DOMAIN", "default")
+        domain = os.environ.get("DEPTHPUPPET_DOMAIN") or "default"
         if not _DOMAIN.fullmatch(domain) or domain in (".", ".."):
             raise UserError(f"DEPTHPUPPET_DOMAIN={domain[:80]!r}: expected 1-64 letters, digits, '.', '_' or '-'")
         d = private_dir(private_dir(_base()) / domain)
