@@ -6,8 +6,8 @@ runs one :class:`Guard` thread (ZAP, RFC 27, on ``inproc://zeromq.zap.01``) that
 only if its long-term public key is listed in the authorized keys:
 
 * ``DEPTHPUPPET_CURVE_AUTHORIZED=FILE`` — one Z85 public key per line (40 characters, optionally
-  followed by a comment, or as ``public: KEY`` so a key file's line can be pasted); ``#`` starts
-  a comment. Without it, the one key authorized is the graph key's own (every node holding the
+  followed by a comment, or as ``public: KEY`` so a key file's line can be pasted); lines
+  starting with ``#`` are comments. Without it, the one key authorized is the graph key's own (every node holding the
   graph's key file, and only those, may subscribe).
 * A client proves it holds the secret of its public key in the CURVE handshake, so a key file
   with the server's public key and a made-up secret gets nowhere.
@@ -52,8 +52,8 @@ def read_authorized_keys(path: str | Path) -> set[bytes]:
         raise UserError(f"{path}: cannot read the authorized keys ({getattr(e, 'strerror', None) or e})") from None
     keys = set()
     for number, line in enumerate(text.splitlines(), 1):
-        line = line.split("#", 1)[0].strip()
-        if not line:
+        line = line.strip()
+        if not line or line.startswith("#"):  # (Z85 keys may contain '#': comments are whole lines)
             continue
         if line.startswith("public:"):
             line = line[len("public:"):].strip()
@@ -102,8 +102,8 @@ class Guard:
     def _count(self, reason: str, peer: str, detail: str) -> None:
         with self._lock:
             self.counts[reason] = self.counts.get(reason, 0) + 1
-            n = sum(self.counts.values())
-        if n <= 3 or n % 100 == 0:
+            n, of_reason = sum(self.counts.values()), self.counts[reason]
+        if of_reason <= 3 or of_reason % 100 == 0:  # the first few of each kind, then a reminder
             log.warning("refused a CURVE client%s: %s (%d refused so far)", f" from {peer}" if peer else "", detail, n)
 
     def _run(self) -> None:
