@@ -27,17 +27,21 @@ nodes:
   # as in live.yaml: wrong frames are rejected and smoothed in positions, before retarget
   - name: clean
     node: filter
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {input: skeleton, lag: $(arg lag)}
   - name: retarget
     node: retarget
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {rig: $(arg rig)}
     remap: {/skeleton: /skeleton/filtered}
   # /pose/raw -> /pose: a last check on rotations, no added delay
   - name: filter
     node: filter
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {lag: 0, smooth: false}
   - name: skin
     node: skin
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {rig: $(arg rig), skinning: $(arg skinning)}
   - name: viewer
     node: viewer

@@ -10,22 +10,27 @@ args:
 nodes:
   - name: sensor
     node: sensor_openni2
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {uri: $(arg uri)}           # reconnects to an unplugged device by itself
   # wrong frames are easiest to see in positions: reject and smooth them before retarget
   # (measured better than filtering /pose: tests/benchmarks/bench_filter.py)
   - name: clean
     node: filter
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {input: skeleton, lag: $(arg lag)}
   - name: retarget
     node: retarget
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {rig: $(arg rig)}
     remap: {/skeleton: /skeleton/filtered}
   # /pose/raw -> /pose: a last check on rotations (invalid or outlying poses), no added delay
   - name: filter
     node: filter
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {lag: 0, smooth: false}
   - name: skin
     node: skin
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {rig: $(arg rig)}
   - name: viewer
     node: viewer

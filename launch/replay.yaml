@@ -26,15 +26,19 @@ nodes:
   # (measured better than filtering /pose: tests/benchmarks/bench_filter.py)
   - name: clean
     node: filter
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {input: skeleton, lag: $(arg lag)}
   - name: retarget
     node: retarget
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {rig: $(arg rig)}
     remap: {/skeleton: /skeleton/filtered}
   # /pose/raw -> /pose: a last check on rotations (invalid or outlying poses), no added delay
   - name: filter
     node: filter
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {lag: 0, smooth: false}
   - name: skin
     node: skin
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {rig: $(arg rig)}
