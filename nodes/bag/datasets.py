@@ -35,6 +35,8 @@ We read CAD-60 as is (no change: the canonical layout, like the SDK sets); ``mir
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -95,10 +97,14 @@ def _numbers(path: Path, lineno: int, parts: list[str], expected: int, what: str
     if len(parts) != expected:
         raise UserError(f"{path}: line {lineno}: expected {expected} numbers ({what}), got {len(parts)}")
     try:
-        return [float(p) for p in parts]
+        values = [float(p) for p in parts]
     except ValueError:
         bad = next(p for p in parts if not _is_float(p))
         raise UserError(f"{path}: line {lineno}: {bad!r} is not a number ({what})") from None
+    for i, v in enumerate(values):
+        if not math.isfinite(v):  # one NaN would make a whole take's frames NaN downstream
+            raise UserError(f"{path}: line {lineno}: value {i + 1} is {parts[i]!r}, not a finite number ({what})")
+    return values
 
 
 def _is_float(s: str) -> bool:

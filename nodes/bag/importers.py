@@ -55,6 +55,9 @@ def import_bvh(path: str | Path, out: str | Path, *, rate_hz: float = 30.0, seed
     from nodes.bag.bvh import bvh_positions_nite15, read_bvh  # the retarget package's BVH support
 
     from .sensor_model import simulate
+    if not (np.isfinite(rate_hz) and 0.1 <= rate_hz <= 1000.0):
+        raise UserError(f"bag import: --rate-hz {rate_hz}: expected frames per second between 0.1 and 1000")
+    _check_start(start)
     _check_text(path)
     clip = read_bvh(path)
     truth_all = bvh_positions_nite15(clip, include_reference=keep_reference)
@@ -83,6 +86,11 @@ def import_bvh(path: str | Path, out: str | Path, *, rate_hz: float = 30.0, seed
     return meta
 
 
+def _check_start(start: float) -> None:
+    if not (np.isfinite(start) and 0.0 <= start < 4e9):
+        raise UserError(f"bag import: --start {start}: expected seconds since the epoch (>= 0, finite)")
+
+
 def _check_text(path: str | Path) -> None:
     """A one-line error for a binary or unreadable file, before a text parser sees it."""
     try:
@@ -100,6 +108,7 @@ def import_file(fmt: str, path: str | Path, out: str | Path, **options) -> dict:
     """Import ``path`` in format ``fmt`` (one of :data:`FORMATS`) into the bag ``out``."""
     if fmt == "bvh":
         return import_bvh(path, out, **options)
+    _check_start(options.get("start", 0.0))
     take = READERS[fmt](path, **options)
     write_take(take, out)
     return take.summary()
