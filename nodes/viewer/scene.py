@@ -40,7 +40,16 @@ def prepare_headless_environment() -> None:
     os.environ.setdefault("EGL_PLATFORM", "surfaceless")
     if not os.environ.get("XDG_RUNTIME_DIR"):  # else Mesa prints "XDG_RUNTIME_DIR is invalid"
         import tempfile
-        os.environ["XDG_RUNTIME_DIR"] = tempfile.mkdtemp(prefix="depthpuppet-xdg-")
+        # one folder per user, reused (a fresh mkdtemp per render process left dozens behind)
+        xdg = os.path.join(tempfile.gettempdir(), f"depthpuppet-xdg-{os.getuid()}")
+        try:
+            os.mkdir(xdg, 0o700)
+        except FileExistsError:
+            pass
+        st = os.lstat(xdg)
+        if not (os.path.isdir(xdg) and not os.path.islink(xdg) and st.st_uid == os.getuid() and st.st_mode & 0o077 == 0):
+            xdg = tempfile.mkdtemp(prefix="depthpuppet-xdg-")  # someone else's: use a private one
+        os.environ["XDG_RUNTIME_DIR"] = xdg
 
 
 def bone_segments(parents: np.ndarray) -> np.ndarray:

@@ -116,8 +116,13 @@ def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
                     meta.update(view=view.tolist(), projection=projection.tolist())
                 path = str(writer.write(draw_readout(image, lines), meta))
             outbox.send(("rendered", {"frames": frames, "render_ms": render_ms, "file": path}))
+    except (BrokenPipeError, ConnectionResetError, EOFError):
+        pass  # the node is gone (killed): nobody to tell, no traceback; the GIF on disk is complete
     except Exception:
-        outbox.send(("error", traceback.format_exc().rstrip()))
+        try:
+            outbox.send(("error", traceback.format_exc().rstrip()))
+        except OSError:
+            pass
     finally:
         gif = writer.finish() if writer is not None else None
         close = getattr(scene, "close", None)
