@@ -60,6 +60,8 @@ class GifStream:
         self._last_delay = round(1000 / fps)
 
     def add(self, image: Image.Image, stamp: float) -> None:
+        if image.mode != "RGB":  # (a renderer may hand RGBA; GIF has no alpha here)
+            image = image.convert("RGB")
         if self.palette is None:
             first = image.quantize(colors=128, method=Image.Quantize.MEDIANCUT)
             self.palette = first

@@ -229,7 +229,9 @@ class RenderWorker:
                 self._control.append(("close",))
                 self._cond.notify()
             self.closed.wait(timeout)
-            self.process.join(timeout=2.0)
+            # its files are complete once it said "closed"; the interpreter's exit (Open3D's
+            # teardown) takes 1-2 s on a loaded machine: give it that before a kill
+            self.process.join(timeout=10.0 if self.closed.is_set() else 2.0)
         if self.process.is_alive():
             self.process.kill()
             self.process.join(timeout=2.0)

@@ -24,8 +24,8 @@ pytestmark = pytest.mark.timeout(240)
 
 
 def frame(i: int) -> Image.Image:
-    a = np.zeros((60, 100, 3), np.uint8)
-    a[:, i % 90:i % 90 + 10] = (255, 200, 40)
+    a = np.zeros((60, 100, 3 + i % 2), np.uint8)  # RGB and RGBA, as renderers hand them
+    a[:, i % 90:i % 90 + 10] = (255, 200, 40, 255)[:a.shape[2]]
     return Image.fromarray(a)
 
 
