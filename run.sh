@@ -25,13 +25,30 @@ ensure_apt() {
   [ ${#missing[@]} -eq 0 ] && return 0
   if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null; then
     log "installing system packages: ${missing[*]}"
-    DEBIAN_FRONTEND=noninteractive apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+    apt_wait update -qq
+    apt_wait install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
   else
     log "missing system packages; run this once, then try again:"
     echo "sudo apt-get install -y ${missing[*]}"
     exit 1
   fi
+}
+
+# apt-get, waiting (up to 10 min) while another apt/dpkg process holds its lock instead of failing
+apt_wait() {
+  local out i
+  for i in $(seq 1 120); do
+    if out=$(DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=5 "$@" 2>&1); then
+      [ -n "$out" ] && printf '%s\n' "$out"
+      return 0
+    fi
+    if ! grep -qiE 'could not get lock|unable to acquire|is another process using it|lock-frontend' <<<"$out"; then
+      printf '%s\n' "$out" >&2; return 1
+    fi
+    [ "$i" -eq 1 ] && log "another apt process holds the package lock; waiting for it"
+    sleep 5
+  done
+  printf '%s\n' "$out" >&2; return 1
 }
 
 find_python() {
