@@ -54,7 +54,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     im.add_argument("format", choices=("cad60", "utkinect", "msr3d", "bvh"))
     im.add_argument("input")
     im.add_argument("-o", "--output", required=True)
-    im.add_argument("--start", type=float, default=0.0, help="stamp of the first frame (s since the epoch)")
+    im.add_argument("--start", type=float, default=None,
+                    help="stamp of the first frame (s since the epoch; default: the time of the import, so "
+                         "latencies shown on playback are ages, not 56 years)")
     im.add_argument("--mirror", action="store_true", help="cad60: negate x and swap L/R (other OpenNI convention)")
     im.add_argument("--hand", choices=("hand", "wrist"), default="hand", help="utkinect/msr3d: source of NiTE HAND")
     im.add_argument("--foot", choices=("ankle", "foot"), default="ankle", help="utkinect/msr3d: source of NiTE FOOT")
@@ -116,9 +118,13 @@ def _info(args) -> int:
 
 
 def _import(args) -> int:
+    import time
+
     from nodes.bag.importers import import_file
     from nodes.paths import resolve
     path = resolve(args.input, "input file")
+    if args.start is None:
+        args.start = round(time.time(), 3)
     if args.format == "bvh":
         opts = dict(rate_hz=args.rate_hz, seed=args.seed, wrong_frame_rate=args.wrong_frame_rate,
                     kinds=tuple(args.kinds), keep_reference=args.keep_reference, start=args.start,
