@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 import messages
+from messages import read_prefix
 from .discovery import Directory
 from nodes.errors import UserError
 from .node import Node
@@ -110,10 +111,14 @@ class _Echo(Node):
 
 
 class _Hz(Node):
+    """Rates from the publishers' send times (``pub_time`` in each header), so that this process
+    being delayed on a busy machine — and catching up in a burst — does not distort them."""
+
     def __init__(self, topic: str, window: int) -> None:
         super().__init__(name=f"_hz_{os.getpid()}", node_type="hz")
         self.topic, self.window = topic, window
         self.times: list[float] = []
+        self.last_receipt = 0.0
 
     def setup(self) -> None:
         # raw: counting needs no decoding, so hz keeps up with any topic
@@ -122,12 +127,13 @@ class _Hz(Node):
         _warn_if_unpublished(self, self.topic)
 
     def on_message(self, topic: str, frames) -> None:
-        self.times.append(time.monotonic())
+        self.last_receipt = time.monotonic()
+        self.times.append(read_prefix(frames[1])[2])  # (frames were checked when they were counted)
         del self.times[:-self.window]
 
     def report(self) -> None:
-        t = np.asarray(self.times)
-        if len(t) < 2 or time.monotonic() - t[-1] > 2.0:
+        t = np.sort(np.asarray(self.times))  # several publishers interleave
+        if len(t) < 2 or time.monotonic() - self.last_receipt > 2.0:
             print("no new messages", flush=True)
             return
         dt = np.diff(t)

@@ -97,8 +97,13 @@ def x_display(monkeypatch):
     import subprocess
     from pathlib import Path
 
+    if not shutil.which("Xvfb") and os.geteuid() == 0 and shutil.which("apt-get"):
+        # the window path is what a user with a screen gets: install the X server it is tested on
+        subprocess.run(["apt-get", "-o", "DPkg::Lock::Timeout=300", "install", "-y", "-qq", "--no-install-recommends",
+                        "xvfb"], env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"},
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=600)
     if not shutil.which("Xvfb"):
-        pytest.skip("Xvfb not installed (apt-get install xvfb)")
+        pytest.skip("Xvfb not installed and cannot be installed here (apt-get install xvfb)")
     number = 100 + os.getpid() % 400
     server = subprocess.Popen(["Xvfb", f":{number}", "-screen", "0", "800x600x24", "-nolisten", "tcp"],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
