@@ -76,7 +76,13 @@ def _base() -> Path:
 def graph_dir() -> Path:
     env = os.environ.get("DEPTHPUPPET_GRAPH_DIR")
     if env:
-        d = private_dir(Path(env), follow=True)
+        d = Path(env)
+        if not d.parent.exists():  # a folder of the user's choosing: create its parents, private too
+            try:
+                d.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+            except OSError as e:
+                raise UserError(f"{d}: cannot create the graph folder ({e.strerror})") from None
+        d = private_dir(d, follow=True)
     else:
         domain = os.environ.get("DEPTHPUPPET_DOMAIN") or "default"
         if not _DOMAIN.fullmatch(domain) or domain in (".", ".."):
