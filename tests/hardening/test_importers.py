@@ -117,3 +117,6 @@ def test_a_good_clip_still_imports(shared_data, tmp_path):
     import numpy as np
     sk = [m.decode() for m in BagReader(tmp_path / "ok.mcap").messages({"/skeleton/truth"})]
     assert len(sk) > 10 and all(np.isfinite(m.positions).all() for m in sk)
+    import time
+    # stamped from the time of the import, not from 1970 (a latency readout of 1.8e12 ms on playback)
+    assert abs(sk[0].stamp - time.time()) < 600, sk[0].stamp
