@@ -38,7 +38,6 @@ from typing import Callable
 import numpy as np
 import zmq
 
-import messages
 from messages import DecodeError, Message, decode, encode, read_prefix, topic_frame
 from messages.wire import sequence_gap
 
@@ -348,8 +347,3 @@ class Subscription:
             return None
 
 
-def message_type(name: str) -> type[Message]:
-    try:
-        return messages.TYPES[name]
-    except KeyError:
-        raise UserError(f"unknown message type {name!r} (known: {', '.join(messages.TYPES)})") from None

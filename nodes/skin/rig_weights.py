@@ -23,9 +23,8 @@ import numpy as np
 
 from nodes.errors import UserError
 
-from . import bone_heat
 from .artist_weights import coarsen_weights, read_gltf_skin, read_mhw
-from .bone_heat import bone_heat_weights, top_influences
+from .mesh_cleanup import read_obj_triangles
 from .weight_cache import load_weights, save_weights, weights_key
 
 __all__ = ["SkinWeights", "load_mesh", "rig_weights", "cache_path"]
@@ -46,12 +45,25 @@ class SkinWeights:
     from_cache: bool
 
 
-def load_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """(V,3) float64 vertices and (F,3) int64 triangles of an OBJ/PLY/STL/OFF or skinned glTF."""
+def load_mesh(path: str | Path, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(V,3) float64 vertices (times ``scale``: the rig's ``units`` in metres) and (F,3) int64
+    triangles of an OBJ/PLY/STL/OFF or skinned glTF."""
     path = Path(path)
+    V, F = _read_mesh(path)
+    return (V * scale if scale != 1.0 else V), F
+
+
+def _read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if path.suffix.lower() in (".glb", ".gltf"):
         g = read_gltf_skin(path)
         return g["vertices"], g["faces"]
+    if path.suffix.lower() == ".obj":        # plain OBJ: no trimesh import (0.5-1 s) on the cold path
+        try:
+            fast = read_obj_triangles(path.read_text(errors="replace"))
+        except OSError as e:
+            raise UserError(f"{path}: cannot read mesh ({e.strerror})") from None
+        if fast is not None:
+            return fast
     import warnings
 
     import trimesh
@@ -87,8 +99,9 @@ def _check_same_frame(rig, V: np.ndarray) -> None:
 def _code_stamp(method: str) -> str:
     """The source of the modules that compute the weights: a new version misses the cache."""
     here = Path(__file__).parent
-    names = (["bone_heat.py", "laplacian.py", "visibility.py", "mesh_cleanup.py"] if method == "heat"
-             else ["artist_weights.py"])
+    names = (["bone_heat.py", "laplacian.py", "visibility.py", "segment_kernels.py", "mesh_cleanup.py",
+                                    "accessories.py"]
+             if method == "heat" else ["artist_weights.py", "../rig/gltf.py"])
     return weights_key(*[(here / n).read_bytes() for n in names])
 
 
@@ -105,7 +118,7 @@ def _artist_dense(rig, n_vertices: int) -> np.ndarray:
         parents = _mhskel_parents(rig.artist_weights)
     elif rig.artist_weights_format == "gltf":
         g = read_gltf_skin(rig.artist_weights)
-        names, W, parents = g["joint_names"], g["weights"], {}
+        names, W, parents = g["joint_names"], g["weights"], g["joint_parents"]
         if W.shape[0] != n_vertices:
             raise UserError(f"{rig.artist_weights}: expected {n_vertices} skinned vertices like the rig's mesh, got {W.shape[0]}")
         joint_of = {**{n: rig.index(n) for n in names if n in rig.joint_names}, **joint_of}
@@ -143,22 +156,23 @@ def rig_weights(rig, method: str = "heat", *, use_cache: bool = True, force: boo
         raise UserError(f"{rig.path}: field 'mesh': expected a mesh file to skin")
     heads = np.asarray(rig.rest_positions, dtype=np.float64)
     tails = np.asarray(rig.rest_tails, dtype=np.float64)
-    constants = (bone_heat.HEAT_CONSTANT, bone_heat.TIE_TOLERANCE, bone_heat.WEIGHT_THRESHOLD, INFLUENCES)
+    constants = (INFLUENCES,)     # the solver's own constants are in its source, hashed by _code_stamp
     artist_stamp = ""
     if method == "artist" and rig.artist_weights is not None:
         artist_stamp = weights_key(Path(rig.artist_weights).read_bytes(), sorted(rig.artist_bones.items()))
     # keyed by the mesh *file*, and the parsed mesh is cached too: a hit never parses the OBJ
-    key = weights_key(Path(rig.mesh_path).read_bytes(), heads, tails, list(rig.joint_names), method,
+    key = weights_key(Path(rig.mesh_path).read_bytes(), rig.mesh_scale, heads, tails, list(rig.joint_names), method,
                       constants, artist_stamp, _code_stamp(method))
     path = cache_path(rig, method)
     if use_cache and not force:
         c = load_weights(path, key)
         if c is not None and {"vertices", "faces", "indices", "weights", "dense"} <= set(c):
             return SkinWeights(c["vertices"], c["faces"], c["indices"], c["weights"], c["dense"], path, True)
-    V, F = load_mesh(rig.mesh_path)
+    V, F = load_mesh(rig.mesh_path, rig.mesh_scale)
     if F.size and (F.min() < 0 or F.max() >= len(V)):
         raise UserError(f"{rig.mesh_path}: faces: expected vertex indices in [0, {len(V)})")
     _check_same_frame(rig, V)
+    from .bone_heat import bone_heat_weights, top_influences   # not on the cached path
     if method == "heat":
         try:
             dense = bone_heat_weights(V, F, heads, tails, n_bones=rig.n_joints, progress=progress)
