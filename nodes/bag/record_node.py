@@ -61,11 +61,11 @@ class RecordNode(Node):
 
     def _warn_unpublished(self) -> None:
         """A typo (``/skelton``) records nothing: say so instead of writing an empty bag in silence."""
-        known = self._directory.records() and self._directory.topics()
+        published = sorted({t for r in self.graph_nodes() for t in r.publishes})
         for topic in self.params.topics:
-            if topic not in self.recorder.topics and not (known or {}).get(topic, {}).get("publishers"):
+            if topic not in self.recorder.topics and topic not in published:
                 self.log.warning("no node publishes %s (yet); topics with publishers: %s", topic,
-                                 ", ".join(t for t, i in (known or {}).items() if i["publishers"]) or "none")
+                                 ", ".join(published) or "none")
 
     def on_frames(self, topic: str, frames: list) -> None:
         if topic in self._exclude:
