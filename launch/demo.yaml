@@ -27,15 +27,18 @@ nodes:
   # as in live.yaml: wrong frames are rejected and smoothed in positions, before retarget
   - name: clean
     node: filter
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {input: skeleton, lag: $(arg lag)}
   - name: retarget
     node: retarget
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {rig: $(arg rig)}
     # no /pose/raw check after it: on clean motion it flagged ~7 % of frames and cost fidelity
     # (tests/benchmarks/bench_chain.py); the cleaned /skeleton is what the retarget trusts
     remap: {/skeleton: /skeleton/filtered, /pose/raw: /pose}
   - name: skin
     node: skin
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {rig: $(arg rig), skinning: $(arg skinning)}
   - name: viewer
     node: viewer

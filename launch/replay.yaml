@@ -26,13 +26,16 @@ nodes:
   # (measured better than filtering /pose: tests/benchmarks/bench_filter.py)
   - name: clean
     node: filter
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {input: skeleton, lag: $(arg lag)}
   - name: retarget
     node: retarget
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {rig: $(arg rig)}
     # no /pose/raw check after it: on clean motion it flagged ~7 % of frames and cost fidelity
     # (tests/benchmarks/bench_chain.py); the cleaned /skeleton is what the retarget trusts
     remap: {/skeleton: /skeleton/filtered, /pose/raw: /pose}
   - name: skin
     node: skin
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {rig: $(arg rig)}

@@ -4,4 +4,5 @@ args:
 nodes:
   - name: sensor
     node: sensor_openni2
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {uri: $(arg uri)}           # reconnects to an unplugged device by itself

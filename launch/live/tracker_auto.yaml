@@ -2,4 +2,5 @@
 nodes:
   - name: tracker
     node: tracker
+    respawn: true             # a crashed stage comes back (the launch reports it)
     params: {mode: auto}

@@ -116,8 +116,13 @@ def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
                     meta.update(view=view.tolist(), projection=projection.tolist())
                 path = str(writer.write(draw_readout(image, lines), meta))
             outbox.send(("rendered", {"frames": frames, "render_ms": render_ms, "file": path}))
+    except (BrokenPipeError, ConnectionResetError, EOFError):
+        pass  # the node is gone (killed): nobody to tell, no traceback; the GIF on disk is complete
     except Exception:
-        outbox.send(("error", traceback.format_exc().rstrip()))
+        try:
+            outbox.send(("error", traceback.format_exc().rstrip()))
+        except OSError:
+            pass
     finally:
         gif = writer.finish() if writer is not None else None
         close = getattr(scene, "close", None)
@@ -224,7 +229,9 @@ class RenderWorker:
                 self._control.append(("close",))
                 self._cond.notify()
             self.closed.wait(timeout)
-            self.process.join(timeout=2.0)
+            # its files are complete once it said "closed"; the interpreter's exit (Open3D's
+            # teardown) takes 1-2 s on a loaded machine: give it that before a kill
+            self.process.join(timeout=10.0 if self.closed.is_set() else 2.0)
         if self.process.is_alive():
             self.process.kill()
             self.process.join(timeout=2.0)
