@@ -64,7 +64,7 @@ def positions_to_motion(positions: np.ndarray, stamps: np.ndarray, rig, source: 
     if not good.any():
         raise UserError(f"{source}: no frame with usable joint positions")
     floor = float(np.percentile(feet[good].min(axis=1), 2)) - ANKLE_HEIGHT_M
-    rt = Retargeter(rig, floor_height=floor, ankle_height=ANKLE_HEIGHT_M)
+    rt = Retargeter(rig, camera_up=[0.0, 1.0, 0.0], floor_height=floor, ankle_height=ANKLE_HEIGHT_M)  # +y is up: known
     T = len(P)
     rot = np.empty((T, rig.n_joints, 4))
     tr = np.empty((T, 3))

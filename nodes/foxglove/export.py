@@ -23,6 +23,10 @@ from .bridge import SceneBridge
 PROFILE = ""   # Foxglove's schemas are not a ROS profile: the MCAP spec's empty profile
 
 
+#: topics whose first message is state the others need (fed to the bridge before the stream)
+LATCHED_STATE = ("/rig", "/mesh/topology")
+
+
 def check_paths(bag: Path, output: Path, *, overwrite: bool = False, allow_truncated: bool = False) -> BagReader:
     """A reader of ``bag`` once both paths are usable; else a UserError naming the file."""
     reader = BagReader(bag, allow_truncated=allow_truncated)   # UserError for a missing or damaged bag
@@ -49,7 +53,18 @@ def export_foxglove(bag: str | Path, output: str | Path, *, overwrite: bool = Fa
     writer = foxglove.open_mcap(tmp, allow_overwrite=True, context=context, writer_options=options)
     read = 0
     try:
+        # latched state first: a recorder may log the first /mesh a moment before the (re-sent)
+        # /mesh/topology, and the bridge cannot draw vertices without their triangles
+        fed = set()
+        for topic in LATCHED_STATE:
+            first = next(iter(reader.messages([topic])), None)
+            if first is not None:
+                bridge.handle(topic, first.decode(), log_time=int(round(first.log_time * 1e9)))
+                fed.add((topic, first.log_time))
         for m in reader.messages():
+            if (m.topic, m.log_time) in fed:
+                read += 1
+                continue
             bridge.handle(m.topic, m.decode(), log_time=int(round(m.log_time * 1e9)))
             read += 1
             if progress is not None:

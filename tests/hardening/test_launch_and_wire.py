@@ -136,9 +136,10 @@ def test_a_clean_run_and_ctrl_c_still_exit_0(tmp_path):
 
 
 def test_shipped_graphs_respawn_their_pipeline_stages(repo_root):
-    for name, stages in (("demo", {"clean", "retarget", "filter", "skin"}),
-                         ("replay", {"clean", "retarget", "filter", "skin"}),
-                         ("live", {"sensor", "clean", "retarget", "filter", "skin", "viewer"})):
+    # (the /pose check after retarget left the shipped graphs: bench_chain.py)
+    for name, stages in (("demo", {"clean", "retarget", "skin"}),
+                         ("replay", {"clean", "retarget", "skin"}),
+                         ("live", {"sensor", "tracker", "clean", "retarget", "skin", "viewer"})):
         desc = load_launch(repo_root / "launch" / f"{name}.yaml", {"bag": "x.mcap"} if name == "replay" else {})
         assert {n.name for n in desc.nodes if n.respawn} == stages, name
 
