@@ -5,16 +5,19 @@ With a display it opens a window; without one (or ``headless: true``) it renders
 (Open3D/Filament on EGL) and writes PNG frames, ``frames.jsonl`` and ``viewer.gif`` into
 ``output_dir``. It keeps up by drawing only the newest frame: /mesh is subscribed with the
 "latest" policy and rendering happens in a child process (see :mod:`nodes.viewer.worker`), so
-the node's loop only receives and measures. On Mesa's software renderer (llvmpipe, 2 cores) a
-640×480 frame takes 20–60 ms, so headless it draws every second or third frame of a 30 Hz stream;
-``viewer.gif`` keeps the first 300 drawn frames at up to 15 per second.
+the node's loop only receives and measures. Headless, the default software rasteriser draws a
+640×480 frame in a few milliseconds (``renderer: raster``; Open3D's Filament on Mesa's llvmpipe,
+``renderer: filament``, takes 20–60 ms), so every frame of a 30 Hz stream is drawn when the CPU is
+not taken by others. What was not drawn is counted and shown: the readout's "dropped" and the
+``viewer`` entry of /diagnostics (``dropped``: /mesh messages received or missed but never drawn;
+``drawn_fps``). ``viewer.gif`` keeps the first 300 drawn frames at up to 15 per second.
 """
 
 from __future__ import annotations
 
 import os
 import time
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +66,8 @@ class ViewerNode(Node):
                   description="exit this many seconds after /mesh stops (0: never); ends a demo"),
         Parameter("gif", bool, True, description="headless: also write viewer.gif"),
         Parameter("floor", bool, True, description="draw a floor"),
+        Parameter("renderer", str, "raster", choices=("raster", "filament"),
+                  description="offscreen: the software rasteriser (fast) or Open3D's Filament (slow on llvmpipe)"),
         Parameter("skeleton", bool, True, description="draw the sensor skeleton (/skeleton) beside the character"),
         Parameter("rig", bool, True, description="draw the retargeted rig (/rig + /pose) beside the character"),
         Parameter("readout", bool, True, description="overlay rate and latency on the frames"),
@@ -90,7 +95,8 @@ class ViewerNode(Node):
                                 f"({e.strerror})") from None
             self.receipts.write("stamp,seq,receipt,latency_ms\n")
         self.worker = RenderWorker(RenderConfig(width=p.width, height=p.height, window=window,
-                                                output_dir=str(self.output_dir or ""), gif=p.gif, floor=p.floor),
+                                                output_dir=str(self.output_dir or ""), gif=p.gif, floor=p.floor,
+                                                renderer=p.renderer),
                                    lambda reply: self.call_soon_threadsafe(self._on_worker, reply))
         self.topology: msg.MeshTopology | None = None
         self.topology_key = None
@@ -101,7 +107,8 @@ class ViewerNode(Node):
         self.rendered = 0
         self.render_ms: list[float] = []
         self.last_mesh_time = None
-        self.counts = {"no_topology": 0, "wrong_size": 0, "skipped": 0}
+        self.counts = {"no_topology": 0, "wrong_size": 0, "skipped": 0, "dropped": 0, "drawn_fps": 0.0}
+        self.drawn_times: deque[float] = deque(maxlen=60)  # when the renderer finished each frame
         self.diagnostics_extra["viewer"] = self.counts
         self.mesh_sub = self.subscribe("/mesh", msg.MeshVertices, self.on_mesh, queue="latest")
         self.subscribe("/mesh/topology", msg.MeshTopology, self.on_topology, queue=4)
@@ -193,7 +200,8 @@ class ViewerNode(Node):
             lat = np.fromiter(st.latency, float) * 1e3 if st.latency else np.zeros(1)
             render = f"{np.median(self.render_ms[-30:]):.0f} ms" if self.render_ms else "-"
             lines = [f"/mesh {st.rate():5.1f} Hz   latency {np.median(lat):5.1f} ms (p99 {np.percentile(lat, 99):.1f})",
-                     f"frame {m.seq}   missed {st.missed}   render {render}"]
+                     f"frame {m.seq}   drawn {self.counts['drawn_fps']:4.1f} fps   dropped {self._dropped()}"
+                     f"   render {render}"]
             label = self.labels.get(m.stamp)
             if label is not None and label.kind != "ok":
                 lines.append(f"sensor model: {label.kind} frame (joints {', '.join(map(str, label.joints.tolist()))})")
@@ -201,6 +209,13 @@ class ViewerNode(Node):
                 "pose_stamp": pose.stamp if pose is not None else None}
         normals = np.array(m.normals) if m.normals is not None else None
         return ("frame", meta, np.array(m.vertices), normals, skeleton, rig_joints, rig_parents, lines)
+
+    def _dropped(self) -> int:
+        """/mesh frames never drawn: lost on the way (sequence gaps), superseded on arrival
+        ("latest" queue), or replaced while the renderer was busy. ``every_n`` and ``max_frames``
+        are choices, not drops."""
+        st = self.mesh_sub.stats
+        return st.missed + st.skipped + self.counts["skipped"]
 
     def _on_worker(self, reply: tuple) -> None:
         kind, info = reply
@@ -215,8 +230,13 @@ class ViewerNode(Node):
         elif kind == "rendered":
             self.rendered = info["frames"]
             self.render_ms.append(info["render_ms"])
+            t = self.drawn_times
+            t.append(time.monotonic())
+            self.counts["drawn_fps"] = round((len(t) - 1) / (t[-1] - t[0]), 2) if len(t) > 1 and t[-1] > t[0] else 0.0
+            self.counts["dropped"] = self._dropped()
             del self.render_ms[:-300]
             self.diagnostics_extra["render_ms_median"] = round(float(np.median(self.render_ms)), 2)
+            self.diagnostics_extra["write_ms_last"] = round(float(info.get("write_ms", 0.0)), 2)
             self.diagnostics_extra["rendered"] = self.rendered
             self.worker.done_one()
 

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .scene import (update_mesh, BACKGROUND, CHARACTER, FLOOR, NITE15_BONES, RIG_SKELETON, SENSOR_SKELETON, SIDE_OFFSET,
-                    bone_segments, sensor_points_beside)
+from .scene import (update_mesh, BACKGROUND, CHARACTER, FLOOR, NITE15_BONES, RIG_SKELETON, SENSOR_SKELETON,
+                    SceneLayout, bone_segments)
 
 
-class WindowScene:
+class WindowScene(SceneLayout):
     def __init__(self, width: int = 640, height: int = 480, floor: bool = True) -> None:
         import open3d as o3d
 
@@ -26,20 +26,13 @@ class WindowScene:
         self.show_floor = floor
         self.mesh = None
         self.lines: dict[str, object] = {}
-        self.floor_y = 0.0
-        self.pelvis_height = 0.9
-        self._pelvis0 = None
-        self._last_vertices = None
+        self._reset_layout(np.zeros((1, 3)))
 
     def set_topology(self, faces, rest_vertices) -> None:
         o3d = self.o3d
         self.vis.clear_geometries()
         self.lines.clear()
-        rest = np.asarray(rest_vertices, dtype=np.float64)
-        self.floor_y = float(rest[:, 1].min())
-        self.pelvis_height = 0.53 * float(rest[:, 1].max() - self.floor_y)
-        self._pelvis0 = None
-        self._last_vertices = rest
+        rest = self._reset_layout(rest_vertices)
         self.mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(rest),
                                               o3d.utility.Vector3iVector(np.asarray(faces, dtype=np.int32)))
         self.mesh.paint_uniform_color(CHARACTER)
@@ -83,18 +76,12 @@ class WindowScene:
     def set_sensor_skeleton(self, points_camera) -> None:
         if points_camera is None:
             return self._set_lines("sensor", None, None, SENSOR_SKELETON)
-        p = np.asarray(points_camera, dtype=np.float64) * np.array([-1.0, 1.0, -1.0])
-        if self._pelvis0 is None:
-            self._pelvis0 = 0.5 * (p[9] + p[10])
-        v = self._last_vertices
-        anchor = np.array([float(v[:, 0].mean()) + SIDE_OFFSET, float(v[:, 2].mean())])
-        self._set_lines("sensor", sensor_points_beside(points_camera, anchor, self._pelvis0, self.floor_y,
-                                                       self.pelvis_height), NITE15_BONES, SENSOR_SKELETON)
+        self._set_lines("sensor", self.sensor_points(points_camera), NITE15_BONES, SENSOR_SKELETON)
 
     def set_rig_skeleton(self, joints, parents) -> None:
         if joints is None or parents is None:
             return self._set_lines("rig", None, None, RIG_SKELETON)
-        self._set_lines("rig", np.asarray(joints) - [SIDE_OFFSET, 0.0, 0.0], bone_segments(parents), RIG_SKELETON)
+        self._set_lines("rig", self.rig_points(joints), bone_segments(parents), RIG_SKELETON)
 
     def render(self):
         """The window's picture; no camera matrices (the classic Visualizer's pinhole export does

@@ -39,14 +39,18 @@ class RenderConfig:
     output_dir: str = ""          # "" = write no frames
     gif: bool = True
     floor: bool = True
+    renderer: str = "raster"      # offscreen: "raster" (software, nodes.viewer.raster) or "filament" (Open3D)
 
 
 def _make_scene(cfg: RenderConfig):
     if cfg.window:
         from .window import WindowScene
         return WindowScene(cfg.width, cfg.height, floor=cfg.floor)
-    from .scene import CharacterScene
-    return CharacterScene(cfg.width, cfg.height, floor=cfg.floor)
+    if cfg.renderer == "filament":
+        from .scene import CharacterScene
+        return CharacterScene(cfg.width, cfg.height, floor=cfg.floor)
+    from .scene import RasterScene
+    return RasterScene(cfg.width, cfg.height, floor=cfg.floor)
 
 
 @contextlib.contextmanager
@@ -85,9 +89,11 @@ def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
     except Exception as e:  # e.g. no EGL/OpenGL library, or no display for a window
         outbox.send(("error", f"{type(e).__name__}: {e}"))
         return
-    from .output import FrameWriter, draw_readout
+    from .output import FrameWriter
     writer = FrameWriter(cfg.output_dir, gif=cfg.gif) if cfg.output_dir else None
-    outbox.send(("ready", f"{'window' if cfg.window else 'offscreen'} {cfg.width}x{cfg.height}"))
+    saver = _FrameSaver(writer) if writer is not None else None
+    kind = "window" if cfg.window else f"offscreen ({cfg.renderer})"
+    outbox.send(("ready", f"{kind} {cfg.width}x{cfg.height}"))
     frames = 0
     try:
         while True:
@@ -109,17 +115,23 @@ def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
             image, view, projection = scene.render()
             render_ms = (time.perf_counter() - t0) * 1e3
             frames += 1
-            path = None
-            if writer is not None:
+            if saver is not None:
                 meta = dict(meta, render_ms=round(render_ms, 2), width=int(image.shape[1]), height=int(image.shape[0]))
                 if view is not None:
                     meta.update(view=view.tolist(), projection=projection.tolist())
-                path = str(writer.write(draw_readout(image, lines), meta))
-            outbox.send(("rendered", {"frames": frames, "render_ms": render_ms, "file": path}))
+                saver.put(image, lines, meta)  # waits only while the one before is still being written
+            outbox.send(("rendered", {"frames": frames, "render_ms": render_ms,
+                                      "write_ms": saver.last_ms if saver is not None else 0.0}))
     except Exception:
         outbox.send(("error", traceback.format_exc().rstrip()))
     finally:
-        gif = writer.finish() if writer is not None else None
+        try:
+            if saver is not None:
+                saver.close()
+            gif = writer.finish() if writer is not None else None
+        except Exception:
+            gif = None
+            outbox.send(("error", traceback.format_exc().rstrip()))
         close = getattr(scene, "close", None)
         if close:
             close()
@@ -128,6 +140,50 @@ def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
                                     "folder": cfg.output_dir or None}))
         except (OSError, ValueError):
             pass
+
+
+class _FrameSaver:
+    """Writes the rendered frames (readout, PNG, index) on a thread of its own, in order, so that
+    the next frame is drawn while the last one is being compressed (PNG encoding and the numba
+    kernels release the GIL). One frame waits at most: a writer that falls behind holds the
+    renderer back, and the node then skips (and counts) frames instead of queueing them."""
+
+    def __init__(self, writer) -> None:
+        import queue
+        self.writer = writer
+        self.queue: queue.Queue = queue.Queue(maxsize=1)
+        self.error: BaseException | None = None
+        self.last_ms = 0.0
+        self.thread = threading.Thread(target=self._run, name="viewer-frame-writer", daemon=True)
+        self.thread.start()
+
+    def put(self, image, lines, meta) -> None:
+        if self.error is not None:
+            raise RuntimeError(f"writing frames failed: {self.error}") from self.error
+        self.queue.put((image, lines, meta))
+
+    def _run(self) -> None:
+        from .output import draw_readout
+        while True:
+            item = self.queue.get()
+            if item is None:
+                return
+            if self.error is not None:
+                continue
+            t0 = time.perf_counter()
+            try:
+                image, lines, meta = item
+                self.writer.write(draw_readout(image, lines), meta)
+            except Exception as e:  # a full disk: reported by the render loop, which stops
+                self.error = e
+            self.last_ms = (time.perf_counter() - t0) * 1e3
+
+    def close(self) -> None:
+        """Write what is queued, then stop."""
+        self.queue.put(None)
+        self.thread.join()
+        if self.error is not None:
+            raise RuntimeError(f"writing frames failed: {self.error}") from self.error
 
 
 class RenderWorker:

@@ -1,4 +1,5 @@
-"""Real Open3D rendering, headless: the picture agrees with the geometry and the camera matrices."""
+"""Both headless renderers — the software rasteriser and Open3D's Filament — draw a picture that
+agrees with the geometry and with the camera matrices they report."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from nodes.viewer.scene import CharacterScene, bone_segments
+from nodes.viewer.scene import CharacterScene, RasterScene, bone_segments
 from tests.viewer.helpers import character_mask, dilate, project
 
 W, H = 320, 240
@@ -19,10 +20,23 @@ def body(repo_root):
 
 
 @pytest.fixture(scope="module")
-def scene(body):
+def raster_scene(body):
+    s = RasterScene(W, H)
+    s.set_topology(body[1], body[0])
+    return s
+
+
+@pytest.fixture(scope="module")
+def filament_scene(body):
+    # one per process: Open3D's Filament engine does not survive a second OffscreenRenderer
     s = CharacterScene(W, H)
     s.set_topology(body[1], body[0])
     return s
+
+
+@pytest.fixture(params=["raster", "filament"])
+def scene(request):
+    return request.getfixturevalue(f"{request.param}_scene")
 
 
 def test_character_fills_the_frame_and_matches_its_projection(scene, body):
@@ -81,3 +95,47 @@ def test_stick_figures_stand_beside_the_character(scene, body):
     # drawn to the character's right, i.e. the viewer's left (the camera faces the character)
     assert xs.max() < np.nonzero(mask)[1].min()
     assert bone_segments(parents).tolist() == [[1, 0], [2, 1]]
+
+
+def test_both_renderers_draw_the_same_silhouette(body, raster_scene, filament_scene):
+    """The rasteriser stands in for Filament: the same character pixels, to within its outline."""
+    vertices, faces = body
+    masks = []
+    for s in (raster_scene, filament_scene):
+        s.set_topology(faces, vertices)
+        s.set_vertices(vertices)
+        masks.append(character_mask(s.render()[0]))
+    raster, filament = masks
+    assert abs(int(raster.sum()) - int(filament.sum())) < 0.05 * filament.sum()
+    # every pixel of one is on (or next to) a pixel of the other
+    assert (raster & ~dilate(filament, 1)).sum() < 0.01 * filament.sum()
+    assert (filament & ~dilate(raster, 1)).sum() < 0.01 * filament.sum()
+
+
+def test_rasteriser_hides_what_is_behind_and_draws_the_floor_grid(body):
+    vertices, faces = body
+    s = RasterScene(W, H)
+    s.set_topology(faces, vertices)
+    s.set_vertices(vertices)
+    image, view, projection = s.render()
+    # the floor's grid lines are lighter than the floor between them, below the horizon only
+    grey = image[..., 0].astype(int)
+    bottom = grey[-20:]
+    assert set(np.unique(bottom)) >= {int(round(0.38 * 255)), int(round(0.55 * 255))}
+    assert (image[0] == np.round(np.array([0.15, 0.17, 0.21]) * 255)).all()  # the sky is background
+    # a stick figure behind the body is hidden by it where they overlap, visible beside it
+    centre = vertices.mean(0)
+    behind = np.array([[centre[0] - 0.6, centre[1], centre[2] - 0.5], [centre[0] + 0.6, centre[1], centre[2] - 0.5]])
+    s.set_lines("test", behind, np.array([[0, 1]]), (0.0, 0.0, 1.0))
+    image, _, _ = s.render()
+    blue = (image[..., 2] > 200) & (image[..., 0] < 50)
+    body_px = character_mask(image)
+    assert blue.sum() > 30 and not (blue & body_px).any()
+    px = project(behind, view, projection, W, H)
+    row = int(round(px[:, 1].mean()))
+    cols = np.nonzero(body_px[row])[0]
+    runs = np.split(cols, np.flatnonzero(np.diff(cols) > 1) + 1)
+    torso = max(runs, key=len)  # the widest piece of the body on that row
+    assert len(torso) > 10 and not blue[row - 1:row + 2, torso[0] + 2:torso[-1] - 1].any()
+    band = blue[row - 1:row + 2].any(axis=0)
+    assert band[:cols.min()].any() and band[cols.max() + 1:].any()  # seen on both sides
