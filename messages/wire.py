@@ -95,10 +95,23 @@ def _buffer(frame) -> memoryview:
     return memoryview(frame) if b is None else b
 
 
+def _small(frame) -> bytes:
+    """A small frame's bytes: a zmq.Frame caches them (one copy, ~0.1 µs on later calls, against
+    ~2 µs for bytes(frame.buffer)); bytes and memoryviews are taken as they are."""
+    if type(frame) is bytes:
+        return frame
+    b = getattr(frame, "bytes", None)
+    return bytes(memoryview(frame)) if b is None else b
+
+
+#: topic frame → topic name, for the few topics a process sees (a bounded cache)
+_TOPICS: dict[bytes, str] = {}
+
+
 def read_prefix(header_frame) -> tuple[int, float, float, int]:
     """``(seq, stamp, pub_time, publisher)`` from a header frame, without decoding the rest
     (for counting and skipping messages cheaply). Raises :class:`DecodeError` if it is no header."""
-    buf = _buffer(header_frame)
+    buf = _small(header_frame)
     if len(buf) < PREFIX.size:
         raise DecodeError(f"header of {len(buf)} bytes is shorter than the {PREFIX.size}-byte prefix")
     magic, wire_version, _flags, seq, stamp, pub_time, publisher, _n = PREFIX.unpack_from(buf)
@@ -111,14 +124,19 @@ def decode(frames: Sequence, expected_type: type[Message] | None = None) -> tupl
     """Decode a multipart message into ``(topic, message)`` or raise :class:`DecodeError`."""
     if len(frames) < 2:
         raise DecodeError(f"{len(frames)} frame(s); a message has at least a topic and a header")
-    topic_b = bytes(_buffer(frames[0]))
-    if not topic_b.endswith(b"\0"):
-        raise DecodeError("topic frame is not NUL-terminated")
-    try:
-        topic = topic_b[:-1].decode()
-    except UnicodeDecodeError:
-        raise DecodeError("topic is not UTF-8") from None
-    header = _buffer(frames[1])
+    topic_b = _small(frames[0])
+    topic = _TOPICS.get(topic_b)
+    if topic is None:
+        if not topic_b.endswith(b"\0"):
+            raise DecodeError("topic frame is not NUL-terminated")
+        try:
+            topic = topic_b[:-1].decode()
+        except UnicodeDecodeError:
+            raise DecodeError("topic is not UTF-8") from None
+        if len(_TOPICS) > 1024:
+            _TOPICS.clear()
+        _TOPICS[topic_b] = topic
+    header = _small(frames[1])
     if len(header) < PREFIX.size:
         raise DecodeError(f"header of {len(header)} bytes is shorter than the {PREFIX.size}-byte prefix")
     magic, wire_version, _flags, seq, stamp, pub_time, publisher, json_len = PREFIX.unpack_from(header)
@@ -128,7 +146,7 @@ def decode(frames: Sequence, expected_type: type[Message] | None = None) -> tupl
         raise DecodeError(f"wire version {wire_version}, this decoder reads {WIRE_VERSION}")
     if json_len != len(header) - PREFIX.size or json_len > MAX_HEADER_BYTES:
         raise DecodeError(f"header says {json_len} JSON bytes, frame has {len(header) - PREFIX.size}")
-    cls, scalars, layout = _parse_header_json(bytes(header[PREFIX.size:]), expected_type)
+    cls, scalars, layout = _parse_header_json(header[PREFIX.size:], expected_type)
     if not math.isfinite(stamp) and not math.isnan(stamp):
         raise DecodeError(f"stamp {stamp} is infinite")
     if len(frames) != 2 + len(layout):
@@ -138,7 +156,8 @@ def decode(frames: Sequence, expected_type: type[Message] | None = None) -> tupl
         buf = _buffer(frames[2 + i])
         if buf.nbytes != expected:
             raise DecodeError(f"{cls.spec.name}.{name}: {buf.nbytes} bytes, shape {list(shape)} needs {expected}")
-        arrays[name] = np.frombuffer(buf, dtype=wire).reshape(shape)
+        # a view of the received buffer (no copy); ndarray() is one call where frombuffer().reshape() is two
+        arrays[name] = np.ndarray(shape, wire, buf)
     return topic, cls._from_wire(stamp, seq, pub_time, publisher, dict(scalars), arrays)
 
 
