@@ -33,6 +33,7 @@ from nodes.errors import UserError
 from .transport import Publisher, Subscription, bind_publisher_sockets
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
+_EVENTS, _POLLIN = int(zmq.EVENTS), int(zmq.POLLIN)
 
 
 class _Timer:
@@ -141,9 +142,10 @@ class Node:
         self._poller.register(sub.sock, zmq.POLLIN)
         # ZeroMQ drops a connection that brought an oversized or undecodable frame stream and
         # does not retry it: watch for that and reconnect, so one bad message costs one message
+        # (checked at each discovery scan, not polled: every socket in the poller costs each
+        # wake-up of the loop a ZMQ_EVENTS system call, and a reconnect waits 0.5 s anyway)
         sub.monitor = sub.sock.get_monitor_socket(zmq.EVENT_DISCONNECTED)
         self._monitors[sub.monitor] = sub
-        self._poller.register(sub.monitor, zmq.POLLIN)
         self._record_dirty = True
         return sub
 
@@ -217,6 +219,7 @@ class Node:
             now = time.monotonic()
             if now >= next_scan:
                 self._refresh_discovery()
+                self._check_monitors()
                 next_scan = now + self.DISCOVERY_PERIOD
             timeout = next_scan - now
             if self._timers:
@@ -228,8 +231,6 @@ class Node:
                     self._deliver(sub)
                 elif sock == self._wake_fd:
                     self._drain_calls()
-                elif sock in self._monitors:
-                    self._on_disconnect(self._monitors[sock])
                 else:
                     self._on_subscription_event(sock)
                 if self.stopping:
@@ -275,6 +276,11 @@ class Node:
                     self._log_reject(sub)
                 continue
             self._guard(sub.callback, decoded[1])
+
+    def _check_monitors(self) -> None:
+        for monitor, sub in self._monitors.items():
+            if monitor.getsockopt(_EVENTS) & _POLLIN:
+                self._on_disconnect(sub)
 
     def _on_disconnect(self, sub: Subscription) -> None:
         while sub.monitor.getsockopt(zmq.EVENTS) & zmq.POLLIN:
