@@ -95,9 +95,12 @@ class Node:
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
+        # the poller holds what must wake the loop at once: the subscriptions and the wake-up
+        # pipe. Every ZeroMQ socket in it costs each wake-up a ZMQ_EVENTS system call (several µs
+        # here), so the XPUB sockets' subscription events and the subscriptions' disconnect
+        # monitors are looked at on each discovery scan instead (every DISCOVERY_PERIOD), and by
+        # Publisher.publish when a topic has no known subscriber yet
         self._poller = zmq.Poller()
-        for s in self._pub_sockets:
-            self._poller.register(s, zmq.POLLIN)
         self._wake_fd = self._wake_r.fileno()
         self._poller.register(self._wake_fd, zmq.POLLIN)
         self._sub_by_socket: dict[zmq.Socket, Subscription] = {}
@@ -142,8 +145,7 @@ class Node:
         self._poller.register(sub.sock, zmq.POLLIN)
         # ZeroMQ drops a connection that brought an oversized or undecodable frame stream and
         # does not retry it: watch for that and reconnect, so one bad message costs one message
-        # (checked at each discovery scan, not polled: every socket in the poller costs each
-        # wake-up of the loop a ZMQ_EVENTS system call, and a reconnect waits 0.5 s anyway)
+        # (checked at each discovery scan, not polled: a reconnect waits 0.5 s anyway)
         sub.monitor = sub.sock.get_monitor_socket(zmq.EVENT_DISCONNECTED)
         self._monitors[sub.monitor] = sub
         self._record_dirty = True
@@ -219,7 +221,7 @@ class Node:
             now = time.monotonic()
             if now >= next_scan:
                 self._refresh_discovery()
-                self._check_monitors()
+                self._check_unpolled_sockets()
                 next_scan = now + self.DISCOVERY_PERIOD
             timeout = next_scan - now
             if self._timers:
@@ -231,8 +233,6 @@ class Node:
                     self._deliver(sub)
                 elif sock == self._wake_fd:
                     self._drain_calls()
-                else:
-                    self._on_subscription_event(sock)
                 if self.stopping:
                     return
             self._run_timers()
@@ -277,7 +277,12 @@ class Node:
                 continue
             self._guard(sub.callback, decoded[1])
 
-    def _check_monitors(self) -> None:
+    def _check_unpolled_sockets(self) -> None:
+        """Subscription events on the XPUB sockets (latched re-sends, subscriber counts) and
+        disconnects on the subscriptions: what the poller does not watch."""
+        for sock in self._pub_sockets:
+            if sock.getsockopt(_EVENTS) & _POLLIN:
+                self._on_subscription_event(sock)
         for monitor, sub in self._monitors.items():
             if monitor.getsockopt(_EVENTS) & _POLLIN:
                 self._on_disconnect(sub)
