@@ -1,11 +1,13 @@
 """Transport benchmark: raw pyzmq pub/sub (the baseline) against the runtime's publish→callback.
 
-    .venv/bin/python tests/benchmarks/bench_transport.py [--messages 600] [--rate 30]
+    .venv/bin/python tests/benchmarks/bench_transport.py [--messages 600] [--rate 30] [--baseline ../base]
 
 Two processes per measurement, on this machine, in the same run: a sender and a receiver.
 Latency is receipt time minus send time (one clock: same host). Payloads: a 15-joint Skeleton and
 a 13,380-vertex MeshVertices (the MakeHuman body). Throughput: the sender publishes as fast as it
-can for 3 s and the receiver counts what it gets.
+can for 3 s and the receiver counts what it gets. With ``--baseline DIR`` the runtime of a
+checkout of the code before a change (e.g. ``git worktree add --detach ../base main``) is measured
+too, in the same run, interleaved with this one's.
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, REPO)
 
 MESH_VERTICES = 13380
 PAYLOADS = {"skeleton": None, "mesh": None}
@@ -96,7 +99,8 @@ def raw_receiver(endpoint: str, out, ready) -> None:
 
 # ----------------------------------------------------------------------------- runtime
 
-def rt_sender(graph: str, kind: str, n: int, rate: float, ready, go) -> None:
+def rt_sender(graph: str, kind: str, n: int, rate: float, ready, go, code: str) -> None:
+    sys.path.insert(0, code)
     os.environ["DEPTHPUPPET_GRAPH_DIR"] = graph
     os.environ["DEPTHPUPPET_SNDHWM"] = "100000"
     import messages as msg
@@ -136,7 +140,8 @@ def rt_sender(graph: str, kind: str, n: int, rate: float, ready, go) -> None:
     Sender(name="bench_sender").run()
 
 
-def rt_receiver(graph: str, kind: str, out, ready) -> None:
+def rt_receiver(graph: str, kind: str, out, ready, code: str) -> None:
+    sys.path.insert(0, code)
     os.environ["DEPTHPUPPET_GRAPH_DIR"] = graph
     import messages as msg
     from nodes.runtime import Node
@@ -165,7 +170,7 @@ def rt_receiver(graph: str, kind: str, out, ready) -> None:
     Receiver(name="bench_receiver").run()
 
 
-def measure(mode: str, kind: str, n: int, rate: float) -> tuple[np.ndarray, float]:
+def measure(mode: str, kind: str, n: int, rate: float, code: str = REPO) -> tuple[np.ndarray, float]:
     ctx = mp.get_context("spawn")
     out, ready_r, ready_s, go = ctx.Queue(), ctx.Event(), ctx.Event(), ctx.Event()
     tmp = tempfile.mkdtemp(prefix="dpbench")
@@ -174,8 +179,8 @@ def measure(mode: str, kind: str, n: int, rate: float) -> tuple[np.ndarray, floa
         sender = ctx.Process(target=raw_sender, args=(ep, kind, n, rate, ready_s, go))
         receiver = ctx.Process(target=raw_receiver, args=(ep, out, ready_r))
     else:
-        sender = ctx.Process(target=rt_sender, args=(tmp, kind, n, rate, ready_s, go))
-        receiver = ctx.Process(target=rt_receiver, args=(tmp, kind, out, ready_r))
+        sender = ctx.Process(target=rt_sender, args=(tmp, kind, n, rate, ready_s, go, code))
+        receiver = ctx.Process(target=rt_receiver, args=(tmp, kind, out, ready_r, code))
     sender.start()
     receiver.start()
     ready_r.wait(30)
@@ -191,24 +196,32 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--messages", type=int, default=600)
     ap.add_argument("--rate", type=float, default=30.0)
+    ap.add_argument("--baseline", default="", help="a checkout of the code before a change, measured too")
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()}; {args.messages} messages at {args.rate:g} Hz, ipc, 2 processes")
+          f"Python {platform.python_version()}; {args.messages} messages at {args.rate:g} Hz, ipc, 2 processes; "
+          f"load average {os.getloadavg()[0]:.1f}")
+    modes = [("raw", REPO)] + ([("before", os.path.abspath(args.baseline))] if args.baseline else []) + [("runtime", REPO)]
     rows = []
     for kind in ("skeleton", "mesh"):
         res = {}
-        for mode in ("raw", "runtime"):
-            lat, _ = measure(mode, kind, args.messages, args.rate)
-            _, thr = measure(mode, kind, 0, 0)
-            res[mode] = (lat, thr)
-        for mode in ("raw", "runtime"):
+        for mode, code in modes:
+            lat, _ = measure("raw" if mode == "raw" else "runtime", kind, args.messages, args.rate, code)
+            res[mode] = [lat]
+        for mode, code in modes:
+            _, thr = measure("raw" if mode == "raw" else "runtime", kind, 0, 0, code)
+            res[mode].append(thr)
+        for mode, _ in modes:
             lat, thr = res[mode]
             rows.append((kind, mode, len(lat), np.median(lat), np.percentile(lat, 99), np.percentile(lat, 25),
-                         np.percentile(lat, 75), thr, np.median(lat) / np.median(res["raw"][0])))
+                         np.percentile(lat, 75), thr, np.median(lat) / np.median(res["raw"][0]), thr / res["raw"][1]))
     print(f"\n{'payload':9} {'path':8} {'n':>5} {'median ms':>10} {'p99 ms':>8} {'IQR ms':>13} "
-          f"{'max msg/s':>10} {'median / raw':>12}")
-    for kind, mode, n, med, p99, q1, q3, thr, ratio in rows:
-        print(f"{kind:9} {mode:8} {n:5d} {med:10.3f} {p99:8.3f} {q1:6.3f}-{q3:6.3f} {thr:10.0f} {ratio:12.2f}")
+          f"{'max msg/s':>10} {'median / raw':>12} {'msg/s / raw':>11}")
+    for kind, mode, n, med, p99, q1, q3, thr, ratio, thr_ratio in rows:
+        print(f"{kind:9} {mode:8} {n:5d} {med:10.3f} {p99:8.3f} {q1:6.3f}-{q3:6.3f} {thr:10.0f} {ratio:12.2f} {thr_ratio:11.2f}")
+    print(f"\n(\"before\": the runtime of {args.baseline}) load average {os.getloadavg()[0]:.1f} after the run;"
+          if args.baseline else f"\nload average {os.getloadavg()[0]:.1f} after the run;",
+          "target: runtime median <= 1.05x raw (skeleton), <= 1.1x (mesh); throughput >= 80 % of raw")
 
 
 if __name__ == "__main__":
