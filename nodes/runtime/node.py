@@ -22,7 +22,6 @@ from types import SimpleNamespace
 from typing import Any, Callable
 
 import zmq
-from zmq.utils.monitor import recv_monitor_message
 
 import messages
 from messages import Message
@@ -288,6 +287,7 @@ class Node:
                 self._on_disconnect(sub)
 
     def _on_disconnect(self, sub: Subscription) -> None:
+        from zmq.utils.monitor import recv_monitor_message  # imports asyncio: ~0.1 s at every node's start
         while sub.monitor.getsockopt(zmq.EVENTS) & zmq.POLLIN:
             event = recv_monitor_message(sub.monitor)
             endpoint = event.get("endpoint", b"")

@@ -68,6 +68,9 @@ class ViewerNode(Node):
         Parameter("floor", bool, True, description="draw a floor"),
         Parameter("renderer", str, "raster", choices=("raster", "filament"),
                   description="offscreen: the software rasteriser (fast) or Open3D's Filament (slow on llvmpipe)"),
+        Parameter("render_priority", str, "low", choices=("idle", "low", "normal"),
+                  description="CPU priority of the render process: idle (only spare CPU; starves on a busy "
+                              "machine), low (niceness 10; the pipeline comes first), normal"),
         Parameter("skeleton", bool, True, description="draw the sensor skeleton (/skeleton) beside the character"),
         Parameter("rig", bool, True, description="draw the retargeted rig (/rig + /pose) beside the character"),
         Parameter("readout", bool, True, description="overlay rate and latency on the frames"),
@@ -89,14 +92,14 @@ class ViewerNode(Node):
         if self.output_dir:
             try:
                 self.output_dir.mkdir(parents=True, exist_ok=True)
-                self.receipts = open(self.output_dir / "receipts.csv", "w")
+                self.receipts = open(self.output_dir / "receipts.csv", "w", buffering=1)  # a line at a time: tail -f
             except OSError as e:
                 raise UserError(f"node '{self.name}': parameter 'output_dir': cannot write to {p.output_dir} "
                                 f"({e.strerror})") from None
             self.receipts.write("stamp,seq,receipt,latency_ms\n")
         self.worker = RenderWorker(RenderConfig(width=p.width, height=p.height, window=window,
                                                 output_dir=str(self.output_dir or ""), gif=p.gif, floor=p.floor,
-                                                renderer=p.renderer),
+                                                renderer=p.renderer, priority=p.render_priority),
                                    lambda reply: self.call_soon_threadsafe(self._on_worker, reply))
         self.topology: msg.MeshTopology | None = None
         self.topology_key = None

@@ -29,6 +29,8 @@ from typing import Any, Callable
 
 #: where SCHED_IDLE is not available: the render process's niceness (larger = yields more)
 NICENESS = 19
+#: render priority "low": the niceness
+LOW_NICENESS = 10
 
 
 @dataclass
@@ -40,6 +42,7 @@ class RenderConfig:
     gif: bool = True
     floor: bool = True
     renderer: str = "raster"      # offscreen: "raster" (software, nodes.viewer.raster) or "filament" (Open3D)
+    priority: str = "low"         # the render process's CPU priority: idle | low | normal (see _lower_priority)
 
 
 def _make_scene(cfg: RenderConfig):
@@ -69,26 +72,45 @@ def _quiet_stdout():
         os.close(devnull)
 
 
+def _lower_priority(priority: str) -> None:
+    """``idle``: run only when no other process wants the CPU (SCHED_IDLE: on a busy machine that
+    can mean not at all); ``low``: niceness 10, a tenth of a normal process's share when they
+    compete, and woken pipeline nodes preempt it; ``normal``: unchanged. Applies to this thread and
+    the threads it starts later."""
+    if priority == "idle":
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+            return
+        except (AttributeError, OSError):
+            priority = "lowest"
+    if priority in ("low", "lowest"):
+        os.nice(max(0, (LOW_NICENESS if priority == "low" else NICENESS) - os.nice(0)))
+
+
 def worker_main(inbox, outbox, cfg: RenderConfig) -> None:
     """Entry point of the render process."""
     # the launcher stops a node by signalling its whole process group: the node, not this
     # process, decides when rendering ends (so the GIF is finished)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    # drawing must never delay the pipeline it shows: on a 2-core machine the renderer would
-    # otherwise take a core from retarget/filter/skin (llvmpipe renders on the CPU)
-    try:  # run only when no other process wants the CPU (threads started later inherit it)
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-    except (AttributeError, OSError):
-        os.nice(NICENESS)
     # llvmpipe rasterises with one thread per core by default: leave one core to the pipeline
     os.environ.setdefault("LP_NUM_THREADS", str(max(1, (os.cpu_count() or 2) - 1)))
+    # drawing must not delay the pipeline it shows: on a 2-core machine the renderer would
+    # otherwise take a core from retarget/filter/skin. Filament starts its render threads when it
+    # is created, so its priority drops first (threads inherit it); the rasteriser has no threads
+    # and starts (imports, loads its compiled kernels) at normal priority, alongside the other
+    # nodes' start-up, and drops once ready — at idle priority it would wait for all of them.
+    software = not cfg.window and cfg.renderer != "filament"
+    if not software:
+        _lower_priority(cfg.priority)
     try:
         with _quiet_stdout():
             scene = _make_scene(cfg)
     except Exception as e:  # e.g. no EGL/OpenGL library, or no display for a window
         outbox.send(("error", f"{type(e).__name__}: {e}"))
         return
+    if software:
+        _lower_priority(cfg.priority)
     from .output import FrameWriter
     writer = FrameWriter(cfg.output_dir, gif=cfg.gif) if cfg.output_dir else None
     saver = _FrameSaver(writer) if writer is not None else None
