@@ -2,12 +2,15 @@
 bone heat), skinning cost per frame, DQS vs LBS under twist, robustness on every mesh.
 
     .venv/bin/python tests/benchmarks/bench_skin.py [--repeats 5] [--no-blender] [--stride 8]
+    .venv/bin/python tests/benchmarks/bench_skin.py --speed [--baseline ../base]   # skinning cost only
 
 Needs ../shared/data (meshes, CMU mocap) and, for the Blender columns, Debian's ``blender``
 (``apt-get install blender``; 3.4 runs headless). Poses come from the CMU clips retargeted onto
 the rig by the project's retargeter. Both weight sets are compared through the same skinning
 (LBS, 4 influences), so a distance is what a viewer would see. Numbers on a shared 2-core machine
-are noisy: medians with the 5–95 % spread (or min–max for few repeats) are printed.
+are noisy: medians with the 5–95 % spread (or min–max for few repeats) are printed. ``--speed``
+runs only the per-frame skinning table on the MakeHuman body; with ``--baseline DIR`` the skinners
+of a checkout of the code before a change are timed too, on the same poses, in the same run.
 """
 
 from __future__ import annotations
@@ -268,7 +271,41 @@ def bench_riggedfigure(args):
           ["weights", "L1 mean", "L1 p95", "deform mean mm", "deform p95 mm", "mean / p95 % of height"], rows)
 
 
-def bench_skinning(rig, meshes, mats, frames=600):
+BASELINE_TIMER = r"""
+import json, sys, time
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from threadpoolctl import threadpool_limits
+from nodes.skin.dqs import DualQuaternionSkinner
+from nodes.skin.lbs import LinearBlendSkinner
+d = np.load(sys.argv[2])
+rows = {}
+with threadpool_limits(1):
+    for name, cls in (("LBS", LinearBlendSkinner), ("DQS", DualQuaternionSkinner)):
+        sk = cls(d["V"], d["idx"], d["w"], int(d["J"]), rest_normals=d["N"])
+        for with_normals in (False, True):
+            times = []
+            for i in range(int(d["frames"])):
+                M = d["mats"][i % len(d["mats"])]
+                t = time.perf_counter()
+                sk(M, normals=with_normals)
+                times.append(time.perf_counter() - t)
+            rows[name + (" + normals" if with_normals else "")] = times
+print(json.dumps(rows))
+"""
+
+
+def baseline_skinning(baseline: Path, V, idx, w, J, normals, mats, frames) -> dict:
+    """Per-frame times of a baseline checkout's skinners on the same mesh and poses."""
+    with tempfile.TemporaryDirectory(prefix="bench_skin_") as tmp:
+        path = Path(tmp) / "case.npz"
+        np.savez(path, V=V, idx=idx, w=w, J=J, N=normals, mats=mats, frames=frames)
+        out = subprocess.run([sys.executable, "-c", BASELINE_TIMER, str(baseline), str(path)],
+                             capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def bench_skinning(rig, meshes, mats, frames=600, baseline: Path | None = None):
     import trimesh
     from threadpoolctl import threadpool_limits
     from nodes.rig.forward_kinematics import skinning_matrices
@@ -287,8 +324,11 @@ def bench_skinning(rig, meshes, mats, frames=600):
         for V, F, W in meshes:
             idx, w = top_influences(W)
             normals = trimesh.Trimesh(V, F, process=False).vertex_normals
+            before = (baseline_skinning(baseline, V.astype(np.float32), idx, w, rig.n_joints, normals, mats, frames)
+                      if baseline is not None else {})
             for name, cls in (("LBS", LinearBlendSkinner), ("DQS", DualQuaternionSkinner)):
                 sk = cls(V.astype(np.float32), idx, w, rig.n_joints, rest_normals=normals)
+                sk(mats[0])  # compiled kernels: the first call loads them
                 for with_normals in (False, True):
                     times = []
                     for i in range(frames):
@@ -296,9 +336,11 @@ def bench_skinning(rig, meshes, mats, frames=600):
                         t = time.perf_counter()
                         sk(M, normals=with_normals)
                         times.append(time.perf_counter() - t)
-                    target = {("LBS", 13380): "≤ 1 ms", ("DQS", 13380): "≤ 2.5 ms"}.get((name, len(V)), "—")
-                    rows.append([name + (" + normals" if with_normals else ""), len(V), "4",
-                                 spread(times, 1e3, "{:.3f}"), target])
+                    target = {("LBS", 13380): "≤ 1 ms", ("DQS", 13380): "≤ 0.7 ms"}.get((name, len(V)), "—")
+                    label = name + (" + normals" if with_normals else "")
+                    if label in before:
+                        rows.append([label + " (before)", len(V), "4", spread(before[label], 1e3, "{:.3f}"), target])
+                    rows.append([label, len(V), "4", spread(times, 1e3, "{:.3f}"), target])
     table("Skinning per frame (ms, float32, one BLAS thread, mocap poses)",
           ["what", "vertices", "influences", "ms", "target"], rows)
 
@@ -389,6 +431,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--stride", type=int, default=8, help="mocap frames: every n-th (120 fps clips)")
     ap.add_argument("--no-blender", dest="blender", action="store_false")
+    ap.add_argument("--speed", action="store_true", help="only the per-frame skinning cost (MakeHuman body)")
+    ap.add_argument("--baseline", type=Path, default=None, help="with --speed: also time this checkout's skinners")
     args = ap.parse_args(argv)
     if args.blender and shutil.which("blender") is None:
         print("blender not found (apt-get install blender): Blender columns skipped")
@@ -400,6 +444,15 @@ def main(argv=None) -> int:
     V, F = load_mesh(rig.mesh_path)
     mats, clips = mocap_poses(rig, args.stride)
     print(f"\nposes: {len(mats)} from CMU clips {', '.join(clips)} (every {args.stride}th frame)")
+    if args.speed:
+        from nodes.skin.rig_weights import rig_weights
+        sw = rig_weights(rig, "heat")
+        W = np.zeros((len(sw.vertices), rig.n_joints))
+        np.add.at(W, (np.repeat(np.arange(len(sw.vertices)), sw.indices.shape[1]), sw.indices.ravel()),
+                  sw.weights.ravel())
+        bench_skinning(rig, [(sw.vertices, sw.faces, W)], mats, baseline=args.baseline)
+        print(f"\nload average {os.getloadavg()[0]:.1f} after the run")
+        return 0
     ours = bench_weights(args, rig, V, F, mats)
     V2, F2, ours2 = bench_50k(args, rig, V, F)
     bench_riggedfigure(args)
