@@ -98,16 +98,18 @@ def project(points, mvp, width, height, screen):
 
 @njit(cache=True, nogil=True)
 def draw_floor(color, depth, eye, forward, right, up, tan_x, tan_y, floor_y, centre_x, centre_z,
-               half_size, step, line_px, floor_rgb, grid_rgb):
+               half_size, step, line_px, min_gap, floor_rgb, grid_rgb):
     """The square floor ``|x − centre_x|, |z − centre_z| ≤ half_size`` at height ``floor_y``, with
     grid lines every ``step`` metres ``line_px`` pixels wide, ray-cast through every pixel.
 
     The camera does not roll (its right axis is horizontal), so along a row of pixels the ray's
     height, hence its distance t to the floor, is constant, and the floor point is linear in the
     column: P(px) = P0 + px·dP/dpx. A pixel is on a grid line when its distance to the nearest
-    line, in pixels (world distance / |∇ floor coordinate|), is under half the line width."""
+    line, in pixels (world distance / |∇ floor coordinate|), is under half the line width, and
+    the lines of that direction are at least ``min_gap`` pixels apart there."""
     height, width = depth.shape
     h2 = (0.5 * line_px) ** 2
+    gap2 = min_gap * min_gap
     inv_step = 1.0 / step
     sx = 2.0 * tan_x / width  # ray direction per pixel column, along the camera's right axis
     for py in range(height):
@@ -147,7 +149,12 @@ def draw_floor(color, depth, eye, forward, right, up, tan_x, tan_y, floor_y, cen
             uz = fz * inv_step
             dx = (ux - math.floor(ux + 0.5)) * step
             dz = (uz - math.floor(uz + 0.5)) * step
-            on_line = dx * dx < h2 * (kx0 * kx0 + ex * ex) or dz * dz < h2 * (kz0 * kz0 + ez * ez)
+            gx2 = kx0 * kx0 + ex * ex  # |∇x|²: metres per pixel, squared
+            gz2 = kz0 * kz0 + ez * ez
+            # far away, where lines would come closer than min_gap pixels, they are left out: an
+            # aliased moiré there says nothing (and costs the PNG encoder dearly)
+            on_line = ((dx * dx < h2 * gx2 and step * step > gap2 * gx2)
+                       or (dz * dz < h2 * gz2 and step * step > gap2 * gz2))
             rgb = grid_rgb if on_line else floor_rgb
             color[py, px, 0], color[py, px, 1], color[py, px, 2] = rgb[0], rgb[1], rgb[2]
 

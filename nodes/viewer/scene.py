@@ -145,6 +145,8 @@ class RasterScene(SceneLayout):
     LIGHT = -np.array([-0.4, -1.0, -0.6]) / np.linalg.norm([-0.4, -1.0, -0.6])
     AMBIENT, DIFFUSE = 0.25, 0.6
     LINE_PX = 3
+    #: grid lines closer than this (pixels) are not drawn (far away)
+    GRID_MIN_GAP_PX = 7
     NEAR, FAR = 0.05, 100.0
 
     def __init__(self, width: int = 640, height: int = 480, floor: bool = True, fov_deg: float = 40.0,
@@ -242,7 +244,7 @@ class RasterScene(SceneLayout):
             tan_y = np.tan(np.radians(self.fov) / 2)
             r.draw_floor(self.color, self.depth, eye, -rot[2], rot[0], rot[1], tan_y * self.width / self.height, tan_y,
                          self.floor_y, self.floor_centre[0], self.floor_centre[1], 6.0, 0.5, float(self.LINE_PX),
-                         self.floor_rgb, self.grid_rgb)
+                         float(self.GRID_MIN_GAP_PX), self.floor_rgb, self.grid_rgb)
         if self.faces is not None and len(self.faces):
             r.project(self.vertices, projection @ view, self.width, self.height, self.screen)
             r.shade(self.normals, self.LIGHT, self.AMBIENT, self.DIFFUSE, self.intensity)
