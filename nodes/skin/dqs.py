@@ -8,8 +8,8 @@ motion. Unlike linear blending this never shrinks the surface under twist (no "c
 
 Speed: one compiled pass over the vertices (numba), each blending its k influences — k·8
 multiply-adds and ~40 flops to normalise and apply, in float64 registers — instead of dense
-(8×J)·(J×V) products over mostly-zero weights: ≈ 0.1 ms for the 13k-vertex body against ≈ 2 ms
-(``tests/benchmarks/bench_skin.py --speed``). The sign of each influence is taken against the
+(8×J)·(J×V) products over mostly-zero weights: ≈ 0.3 ms for the 13k-vertex body against 1.8–4.5 ms
+(``tests/benchmarks/bench_skin.py --speed``, 2 shared cores). The sign of each influence is taken against the
 vertex's dominant joint (the largest weight), fixed at construction. Rigid skinning matrices
 only: scale or shear are not representable by a dual quaternion (scale would need a separate
 blend, Kavan §4.3).

@@ -3,9 +3,9 @@
 The picture is simple — one Gouraud-shaded triangle mesh (the character), a floor with a grid,
 and a few thick 3D line segments (stick figures) — and at 640×480 drawing it on the CPU directly
 is an order of magnitude cheaper than going through OpenGL on Mesa's llvmpipe (measured on 2 shared
-cores, MakeHuman body, 13k vertices / 27k triangles: Open3D's Filament offscreen renderer ≈ 45–60 ms a
-frame with geometry rebuilt, ≈ 20–25 ms with buffers updated; this rasteriser ≈ 2–4 ms, see
-``tests/benchmarks/bench_viewer.py``).
+cores, load ≈ 5, MakeHuman body, 13k vertices / 27k triangles, 640×480: Open3D's Filament offscreen
+renderer ≈ 76 ms a frame — its geometry replaced each frame, as Open3D 0.19 updates buffers in
+place only for point clouds — this rasteriser ≈ 6 ms; ``tests/benchmarks/bench_viewer.py``).
 
 Conventions are OpenGL's, so that the view and projection matrices mean what they mean for
 Open3D: right-handed world, the camera looks down its −z axis, clip space −w..w, pixel (0, 0) is

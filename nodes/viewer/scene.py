@@ -5,12 +5,12 @@ figures — and return it as an H×W×3 uint8 array, together with the camera's 
 projection matrices so that anyone can project 3D points into the picture:
 
 * :class:`RasterScene` (the default): the software rasteriser of :mod:`nodes.viewer.raster`.
-  ≈ 2–4 ms a 640×480 frame on this machine, so the headless viewer draws every frame of a 30 Hz
-  stream with most of a core to spare.
+  ≈ 4–6 ms a 640×480 frame on this machine (2 shared cores), so drawing keeps up with a 30 Hz
+  stream with most of a core to spare (writing the PNG frame costs more, ≈ 20 ms, and overlaps).
 * :class:`CharacterScene`: Open3D's Filament ``OffscreenRenderer`` (EGL, no window needed), the
   physically based look. Cost on llvmpipe (2 shared cores, MakeHuman body, 640×480), measured:
   open3d-cpu 0.19 ≈ 21 ms a frame for the draw alone with post-processing off, ≈ 86 ms with it on;
-  45–60 ms with the per-frame geometry upload; 0.20 (Vulkan/llvmpipe) ≈ 40 ms with it off and
+  45–76 ms with the per-frame geometry upload; 0.20 (Vulkan/llvmpipe) ≈ 40 ms with it off and
   *minutes* with it on. So post-processing (tone mapping, SSAO, anti-aliasing, shadows) is off:
   none of it helps a monitoring view.
 

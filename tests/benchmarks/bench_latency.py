@@ -1,6 +1,7 @@
 """End-to-end latency of the demo graph: sensor stamp → the viewer's receipt of /mesh.
 
-    .venv/bin/python tests/benchmarks/bench_latency.py [--duration 20] [--repeats 2]
+    .venv/bin/python tests/benchmarks/bench_latency.py [--duration 20] [--repeats 2] [--only "lag 0"]
+        [--baseline ../base]   # also run a checkout of the code before a change, alternating runs
 
 Runs the graph of ``launch/demo.yaml`` for real — a source of the CMU demo take at 30 Hz → clean
 (filter on /skeleton) → retarget → filter (/pose check) → skin with the MakeHuman body (13,380
@@ -20,7 +21,11 @@ scenario keeps the replay (stamps shifted to "now" by ``restamp``). Scenarios:
   process's CPU use costs the pipeline.
 
 The first 2 s of each run are discarded (start-up). Prints a table; the spread is the range of the
-per-run values over the repeats.
+per-run values over the repeats. "drawn fps" counts the frames the viewer drew (its PNG files) per
+second of the run; "dropped" is the viewer's own count of /mesh frames it never drew (last
+/diagnostics report; "-" for code that does not report it). With ``--baseline DIR`` every run is
+made twice, with DIR's code (e.g. ``git worktree add --detach ../base main``) and with this
+checkout, alternately, so both see the same load.
 """
 
 from __future__ import annotations
@@ -80,19 +85,19 @@ def launch_file(workdir: Path, source: str) -> Path:
 
 
 def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str = "live",
-             extra: tuple[str, ...] = ()) -> dict:
+             extra: tuple[str, ...] = (), repo: Path = REPO) -> dict:
     env = dict(os.environ, DEPTHPUPPET_GRAPH_DIR=str(workdir / "graph"))
     (workdir / "graph").mkdir(parents=True, exist_ok=True)
     out = workdir / "frames"
     cli = [sys.executable, "-m", "nodes.cli"]
     attached = []
     if attach:
-        attached = [subprocess.Popen(cli + ["bag", "record", "-a", "-o", str(workdir / "all.mcap")], env=env, cwd=REPO,
+        attached = [subprocess.Popen(cli + ["bag", "record", "-a", "-o", str(workdir / "all.mcap")], env=env, cwd=repo,
                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
-                    subprocess.Popen(cli + ["topic", "hz", "/mesh"], env=env, cwd=REPO, text=True,
+                    subprocess.Popen(cli + ["topic", "hz", "/mesh"], env=env, cwd=repo, text=True,
                                      stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)]
     launch = subprocess.Popen(cli + ["launch", str(launch_file(workdir, source)), f"out:={out}", "loop:=true",
-                                     f"lag:={lag}", "headless:=true", *extra], env=env, cwd=REPO, stdout=subprocess.PIPE,
+                                     f"lag:={lag}", "headless:=true", *extra], env=env, cwd=repo, stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True)
     receipts = out / "receipts.csv"
     os.environ["DEPTHPUPPET_GRAPH_DIR"] = str(workdir / "graph")
@@ -115,10 +120,13 @@ def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str
         except subprocess.TimeoutExpired:
             p.kill()
     stages = {}
+    viewer: dict = {}
     for d in probe.received:  # the last report of each node: latency of what it receives
         for topic, st in d.stats.get("subscribed", {}).items():
             if topic in STAGES and "latency_ms" in st:
                 stages[topic] = (st["latency_ms"]["median"], st["hop_ms"]["median"])
+        if d.node == "viewer":
+            viewer = d.stats
     probe.__exit__(None, None, None)
     if not receipts.exists() or receipts.stat().st_size < 40:
         raise SystemExit(f"the demo graph delivered no /mesh to the viewer; its output:\n{log[-3000:]}")
@@ -128,7 +136,8 @@ def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str
     receipt = data[:, 2]
     result = {"n": len(latency), "median": float(np.median(latency)), "p99": float(np.percentile(latency, 99)),
               "max": float(latency.max()), "rate": (len(receipt) - 1) / (receipt[-1] - receipt[0]),
-              "log": log, "stages": stages}
+              "log": log, "stages": stages,
+              "dropped": viewer.get("viewer", {}).get("dropped"), "render_ms": viewer.get("render_ms_median")}
     frames = sorted(out.glob("frame_*.png"))
     result["rendered_fps"] = len(frames) / max(receipt[-1] - receipt[0] + WARMUP_S, 1e-9)
     if attach:
@@ -141,11 +150,37 @@ def run_demo(duration: float, lag: int, attach: bool, workdir: Path, source: str
     return result
 
 
+def report(name: str, runs: list[dict], attach: bool) -> None:
+    med = [r["median"] for r in runs]
+    p99 = [r["p99"] for r in runs]
+    rate = [r["rate"] for r in runs]
+    fps = [r["rendered_fps"] for r in runs]
+    dropped = [r["dropped"] for r in runs if r["dropped"] is not None]
+    render = [r["render_ms"] for r in runs if r["render_ms"] is not None]
+    extra = ""
+    if attach:
+        extra = (f"bag /mesh {min(r['bag_mesh'] for r in runs)}+ msgs, gaps {max(r['bag_gaps'] for r in runs)}; "
+                 f"topic hz {np.median([r['hz'] for r in runs]):.1f} Hz")
+    dropped_text = f"{int(np.median(dropped))}" if dropped else "-"
+    render_text = f"{np.median(render):.1f}" if render else "-"
+    print(f"{name:<29} {sum(r['n'] for r in runs):>6} {np.median(med):>7.2f} ({min(med):.2f}-{max(med):.2f})"
+          f" {np.median(p99):>7.2f} ({min(p99):.1f}-{max(p99):.1f}) {max(r['max'] for r in runs):>8.1f}"
+          f" {np.median(rate):>10.2f} ({min(rate):.1f}-{max(rate):.1f}) {np.median(fps):>10.1f} {dropped_text:>8}"
+          f" {render_text:>9}  {extra}")
+    stage_text = ", ".join(
+        f"{t} {np.median([r['stages'].get(t, (np.nan, np.nan))[0] for r in runs]):.2f}"
+        f" (hop {np.median([r['stages'].get(t, (np.nan, np.nan))[1] for r in runs]):.2f})" for t in STAGES)
+    print(f"{'':<29} median latency at each stage's receipt, and of its last hop (ms): {stage_text}")
+    print(f"{'':<29} load average {os.getloadavg()[0]:.1f} after the run")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=20.0, help="seconds measured per run")
     ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--only", default="", help="run only the scenarios whose name contains this")
+    ap.add_argument("--only", default="", help="run only the scenario of this name, or those whose name contains it")
+    ap.add_argument("--baseline", type=Path, default=None,
+                    help="a checkout of the code before a change: run it too, alternating with this one")
     args = ap.parse_args()
     import open3d
 
@@ -156,34 +191,24 @@ def main() -> int:
     scenarios = [("lag 0", 0, False, "live", ()), ("lag 0 + record + hz", 0, True, "live", ()),
                  ("lag 4 (default)", 4, False, "live", ()), ("lag 0, replay source", 0, False, "replay", ()),
                  ("lag 0, 1 frame drawn", 0, False, "live", ("max_frames:=1",))]
-    header = (f"{'scenario':<22} {'msgs':>6} {'median ms':>18} {'p99 ms':>18} {'max ms':>8} "
-              f"{'/mesh Hz at viewer':>20} {'rendered fps':>13}  attached")
+    header = (f"{'scenario':<29} {'msgs':>6} {'median ms':>18} {'p99 ms':>18} {'max ms':>8} "
+              f"{'/mesh Hz at viewer':>20} {'drawn fps':>10} {'dropped':>8} {'render ms':>9}  attached")
     print(header)
     print("-" * len(header))
+    codes = [("", REPO)] if args.baseline is None else [("before", args.baseline.resolve()), ("after", REPO)]
+    exact = any(args.only == sc[0] for sc in scenarios)  # --only "lag 0": that one, not every "lag 0, ..."
     for name, lag, attach, source, extra in scenarios:
-        if args.only not in name:
+        if (args.only != name) if exact else (args.only not in name):
             continue
-        runs = []
+        runs: dict[str, list] = {label: [] for label, _ in codes}
         for _ in range(args.repeats):
-            with tempfile.TemporaryDirectory(prefix="bench_latency_") as tmp:
-                runs.append(run_demo(args.duration, lag, attach, Path(tmp), source, extra))
-        med = [r["median"] for r in runs]
-        p99 = [r["p99"] for r in runs]
-        rate = [r["rate"] for r in runs]
-        fps = [r["rendered_fps"] for r in runs]
-        all_med = float(np.median(med))
-        extra = ""
-        if attach:
-            extra = (f"bag /mesh {min(r['bag_mesh'] for r in runs)}+ msgs, gaps {max(r['bag_gaps'] for r in runs)}; "
-                     f"topic hz {np.median([r['hz'] for r in runs]):.1f} Hz")
-        print(f"{name:<22} {sum(r['n'] for r in runs):>6} {all_med:>7.2f} ({min(med):.2f}-{max(med):.2f})"
-              f" {np.median(p99):>7.2f} ({min(p99):.1f}-{max(p99):.1f}) {max(r['max'] for r in runs):>8.1f}"
-              f" {np.median(rate):>10.2f} ({min(rate):.1f}-{max(rate):.1f}) {np.median(fps):>13.1f}  {extra}")
-        stage_text = ", ".join(
-            f"{t} {np.median([r['stages'].get(t, (np.nan, np.nan))[0] for r in runs]):.2f}"
-            f" (hop {np.median([r['stages'].get(t, (np.nan, np.nan))[1] for r in runs]):.2f})" for t in STAGES)
-        print(f"{'':<22} median latency at each stage's receipt, and of its last hop (ms): {stage_text}")
-    print("\ntarget (lag 0): median <= 10 ms, p99 <= 25 ms; the demo keeps 30 Hz with record + hz attached")
+            for label, repo in codes:
+                with tempfile.TemporaryDirectory(prefix="bench_latency_") as tmp:
+                    runs[label].append(run_demo(args.duration, lag, attach, Path(tmp), source, extra, repo))
+        for label, _ in codes:
+            report(f"{name} {label}".strip(), runs[label], attach)
+    print("\ntarget (lag 0): median <= 5 ms, p99 <= 12 ms; the viewer draws >= 28 of 30 frames a second;"
+          " the demo keeps 30 Hz with record + hz attached")
     return 0
 
 
