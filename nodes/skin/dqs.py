@@ -20,11 +20,25 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .lbs import dense_weights
 
 __all__ = ["DualQuaternionSkinner", "matrices_to_dual_quaternions"]
+
+
+class _compiled:
+    """A numba kernel compiled (or loaded from numba's cache) on its first call: importing numba
+    costs ~0.5 s, and every ``depthpuppet launch`` imports this module to check the skin node's
+    parameters before it starts anything."""
+
+    def __init__(self, fn) -> None:
+        self.fn, self.jit = fn, None
+
+    def __call__(self, *args):
+        if self.jit is None:
+            from numba import njit
+            self.jit = njit(cache=True, nogil=True)(self.fn)
+        return self.jit(*args)
 
 
 def matrices_to_dual_quaternions(matrices: np.ndarray) -> np.ndarray:
@@ -35,7 +49,7 @@ def matrices_to_dual_quaternions(matrices: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True, nogil=True)
+@_compiled
 def _dual_quaternions(M, out):
     """Rotation → unit quaternion by Shepperd's method (the largest of w, x, y, z is found from the
     trace and the diagonal, the others from the off-diagonal sums and differences; Shepperd,
@@ -66,7 +80,7 @@ def _dual_quaternions(M, out):
         out[j, 7] = 0.5 * (w * tz + tx * y - ty * x)
 
 
-@njit(cache=True, nogil=True)
+@_compiled
 def _blend(dq, dominant, indices, weights, rest, rest_normals, out, out_normals):
     """DLB per vertex: b̂ = Σ w s q̂ (signs against the dominant joint), then the rigid motion of
     b̂/|b_0| applied to the rest position (and normal, when ``out_normals`` has rows)."""
