@@ -94,12 +94,15 @@ class Node:
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
-        # the poller holds what must wake the loop at once: the subscriptions and the wake-up
-        # pipe. Every ZeroMQ socket in it costs each wake-up a ZMQ_EVENTS system call (several µs
-        # here), so the XPUB sockets' subscription events and the subscriptions' disconnect
-        # monitors are looked at on each discovery scan instead (every DISCOVERY_PERIOD), and by
-        # Publisher.publish when a topic has no known subscriber yet
+        # Every ZeroMQ socket in the poller costs each wake-up a ZMQ_EVENTS system call (several
+        # µs here), so only what must be handled at once is in it: the subscriptions, the wake-up
+        # pipe, and the XPUB sockets — not only for subscription events: polling them is what
+        # makes ZeroMQ process the subscribers' read acknowledgements promptly, without which a
+        # "latest" queue (high-water mark 1) drops the next message. The subscriptions'
+        # disconnect monitors are looked at on each discovery scan instead.
         self._poller = zmq.Poller()
+        for s in self._pub_sockets:
+            self._poller.register(s, zmq.POLLIN)
         self._wake_fd = self._wake_r.fileno()
         self._poller.register(self._wake_fd, zmq.POLLIN)
         self._sub_by_socket: dict[zmq.Socket, Subscription] = {}
@@ -232,6 +235,8 @@ class Node:
                     self._deliver(sub)
                 elif sock == self._wake_fd:
                     self._drain_calls()
+                else:
+                    self._on_subscription_event(sock)
                 if self.stopping:
                     return
             self._run_timers()
@@ -277,11 +282,7 @@ class Node:
             self._guard(sub.callback, decoded[1])
 
     def _check_unpolled_sockets(self) -> None:
-        """Subscription events on the XPUB sockets (latched re-sends, subscriber counts) and
-        disconnects on the subscriptions: what the poller does not watch."""
-        for sock in self._pub_sockets:
-            if sock.getsockopt(_EVENTS) & _POLLIN:
-                self._on_subscription_event(sock)
+        """Disconnects on the subscriptions: what the poller does not watch."""
         for monitor, sub in self._monitors.items():
             if monitor.getsockopt(_EVENTS) & _POLLIN:
                 self._on_disconnect(sub)
