@@ -37,11 +37,14 @@ ColorImage = declare("ColorImage", 1, [
     Scalar("frame_id", "str", "camera"),
 ], doc="A colour frame from the sensor.")
 
-Skeleton = declare("Skeleton", 1, [
+Skeleton = declare("Skeleton", 2, [
     Scalar("joint_set", "str", "nite15", doc="see messages.joint_sets"),
     Scalar("user_id", "int", 0),
     Array("positions", "float32", ("N", 3), doc="metres, camera frame (messages.joint_sets)"),
     Array("confidence", "float32", ("N",), doc="0..1 per joint"),
+    Array("joint_flags", "uint8", ("N",), optional=True,
+          doc="FLAG_* per joint: what a filter did (rejected = FLAG_OUTLIER, FLAG_PREDICTED, "
+              "FLAG_LOW_CONFIDENCE); absent = nothing (sensors, importers). v2; v1 had no flags"),
 ], doc="Joint positions of one tracked user.")
 
 FrameLabel = declare("FrameLabel", 1, [
@@ -56,6 +59,12 @@ FloorPlane = declare("FloorPlane", 1, [
     Scalar("source", "str", "", doc="depth | skeleton | parameter: what the estimate came from"),
     Scalar("frame_id", "str", "camera"),
 ], doc="The floor plane in the camera frame (latched on /floor; re-published when it changes).")
+
+LabelImage = declare("LabelImage", 1, [
+    Array("labels", "uint8", ("H", "W"), doc="class index per pixel, aligned with the DepthImage of the same stamp"),
+    Scalar("legend", "str_list", doc="class name of each index (e.g. none, floor, wall, head, torso, …)"),
+    Scalar("frame_id", "str", "camera"),
+], doc="Per-pixel labels of a depth frame (the depth simulator's body parts, on /depth/labels).")
 
 Pose = declare("Pose", 1, [
     Scalar("rig", "str"),
@@ -94,4 +103,4 @@ Diagnostics = declare("Diagnostics", 1, [
 
 #: Every declared type by name.
 TYPES = {cls.spec.name: cls for cls in (
-    DepthImage, ColorImage, Skeleton, FrameLabel, FloorPlane, Pose, Rig, MeshTopology, MeshVertices, Diagnostics)}
+    DepthImage, ColorImage, Skeleton, FrameLabel, FloorPlane, LabelImage, Pose, Rig, MeshTopology, MeshVertices, Diagnostics)}

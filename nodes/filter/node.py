@@ -1,9 +1,10 @@
 """Filter node: reject wrong frames and smooth joint streams with a small, fixed lag (paper §2.3).
 
-``input: pose`` (default) filters ``/pose/raw`` → ``/pose`` (rotations in a local chart, root
-translation); ``input: skeleton`` filters ``/skeleton`` → ``/skeleton/filtered`` (positions, with
-limb-swap and bone-length checks) so that a second instance can clean the sensor stream before
-retarget. Remap the topics to chain instances differently. The output of frame *t* is published
+``input: skeleton`` (default, what the shipped graphs run: ``node: filter`` with no parameters is
+their ``clean`` node) filters ``/skeleton`` → ``/skeleton/filtered`` (positions, with limb-swap and
+bone-length checks, per-joint flags in Skeleton v2's ``joint_flags``) before retarget, where wrong
+frames are easiest to see; ``input: pose`` filters ``/pose/raw`` → ``/pose`` (rotations in a local
+chart, root translation) for graphs that want to filter rotations instead. Remap the topics to chain instances differently. The output of frame *t* is published
 when frame *t + lag* arrives, with frame *t*'s stamp. The math is in :mod:`nodes.filter`.
 """
 
@@ -16,17 +17,17 @@ import numpy as np
 
 import messages as msg
 from messages.joint_sets import NITE15, NITE15_JOINTS
-from nodes.filter import (PoseFilter, PoseFilterConfig, SkeletonFilter, SkeletonFilterConfig,
-                             StreamClock)
-from nodes.runtime import Node, Parameter
 from nodes.errors import UserError
+from nodes.filter import StreamClock
+from nodes.filter.from_params import pose_filter_from_params, skeleton_filter_from_params
+from nodes.runtime import Node, Parameter
 
 
 class FilterNode(Node):
     """Outlier rejection + fixed-lag smoothing of /pose/raw → /pose (or /skeleton → /skeleton/filtered)."""
 
     parameters = [
-        Parameter("input", str, "pose", choices=("pose", "skeleton"),
+        Parameter("input", str, "skeleton", choices=("pose", "skeleton"),
                   description="pose: /pose/raw → /pose; skeleton: /skeleton → /skeleton/filtered"),
         Parameter("window", int, 15, range=(3, 301), description="smoothing window W (frames)"),
         Parameter("lag", int, 4, range=(0, 300), description="frames of delay L (< window); 0 = no delay"),
@@ -94,12 +95,7 @@ class FilterNode(Node):
         key = (m.rig, len(m.rotations))
         if self.filter is None or self._key != key:
             self._flush()
-            p = self.params
-            self.filter = PoseFilter(len(m.rotations), PoseFilterConfig(
-                window=p.window, lag=p.lag, delta=p.delta, predict_delta=p.predict_delta, smooth=p.smooth,
-                reject_outliers=p.reject_outliers, gate_k=p.gate_k,
-                gate_floor_rad=np.radians(p.gate_floor_deg), gate_floor_m=p.gate_floor,
-                max_rejected=p.max_rejected))
+            self.filter = pose_filter_from_params(self.params, len(m.rotations))
             self._key = key
             self.clock.reset()
         self._handle(m, lambda flags: self.filter.step(m.rotations, m.root_translation, tag=m, flags=flags))
@@ -109,14 +105,7 @@ class FilterNode(Node):
             self._drop(f"joint set {m.joint_set!r} with {len(m.positions)} joints (expected {NITE15})")
             return
         if self.filter is None:
-            p = self.params
-            self.filter = SkeletonFilter(SkeletonFilterConfig(
-                window=p.window, lag=p.lag, delta=p.delta, predict_delta=p.predict_delta, smooth=p.smooth,
-                reject_outliers=p.reject_outliers, gate_k=p.gate_k, gate_floor=p.gate_floor,
-                gate_initial=max(p.gate_initial, p.gate_floor),
-                max_rejected=p.max_rejected, confidence_threshold=p.confidence_threshold,
-                rest_delta=p.rest_delta or None, rest_speed=p.rest_speed,
-                motion_speed=max(p.motion_speed, p.rest_speed + 1e-6), rate_hz=p.rate or 30.0))
+            self.filter = skeleton_filter_from_params(self.params)
         self._handle(m, lambda flags: self.filter.step(m.positions, m.confidence, tag=m, flags=flags))
 
     # ------------------------------------------------------------------ shared path
@@ -158,9 +147,10 @@ class FilterNode(Node):
         else:
             predicted = (out.joint_flags & msg.FLAG_PREDICTED).astype(bool)
             conf = np.where(predicted, self.params.predicted_confidence, src.confidence).astype(np.float32)
+            jf = out.joint_flags if src.joint_flags is None else out.joint_flags | src.joint_flags
             self.pub.publish(msg.Skeleton(joint_set=src.joint_set, user_id=src.user_id,
                                           positions=out.positions.astype(np.float32), confidence=conf,
-                                          stamp=src.stamp))
+                                          joint_flags=jf.astype(np.uint8), stamp=src.stamp))
         self.counts["published"] += 1
         self.counts["predicted_joints"] += int((out.joint_flags & msg.FLAG_PREDICTED).astype(bool).sum())
         self._update_diagnostics()
