@@ -142,8 +142,12 @@ def test_every_n_and_max_frames_then_exit(tmp_path, body):
             wait_until(lambda: viewer.renderer_ready and viewer.topology is not None, 60, message="viewer ready")
             for k in range(1, 8):
                 mesh.publish(msg.MeshVertices(vertices=vertices, stamp=time.time()))
-                wait_until(lambda: viewer.received == k, 10, message=f"message {k} received")
+                # once it has drawn messages 1 and 4 it may exit at once (a fast renderer does)
+                wait_until(lambda: viewer.received == k or viewer.stopping, 10, message=f"message {k} received")
+                if viewer.stopping:
+                    break
             wait_until(lambda: viewer.stopping, 30, message="exit after max_frames")
+            assert viewer.received >= 4
     assert viewer.exit_code == 0
     assert [r["seq"] for r in read_index(out)] == [1, 4]  # every third message, two of them
     assert not (out / "viewer.gif").exists()
