@@ -22,7 +22,6 @@ from types import MappingProxyType, SimpleNamespace
 from typing import Any, Callable
 
 import zmq
-from zmq.utils.monitor import recv_monitor_message
 
 import messages
 from messages import Message
@@ -33,6 +32,7 @@ from nodes.errors import UserError
 from .transport import Publisher, Subscription, bind_publisher_sockets
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
+_EVENTS, _POLLIN = int(zmq.EVENTS), int(zmq.POLLIN)
 
 
 class _Timer:
@@ -94,6 +94,12 @@ class Node:
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
+        # Every ZeroMQ socket in the poller costs each wake-up a ZMQ_EVENTS system call (several
+        # µs here), so only what must be handled at once is in it: the subscriptions, the wake-up
+        # pipe, and the XPUB sockets — not only for subscription events: polling them is what
+        # makes ZeroMQ process the subscribers' read acknowledgements promptly, without which a
+        # "latest" queue (high-water mark 1) drops the next message. The subscriptions'
+        # disconnect monitors are looked at on each discovery scan instead.
         self._poller = zmq.Poller()
         for s in self._pub_sockets:
             self._poller.register(s, zmq.POLLIN)
@@ -148,9 +154,9 @@ class Node:
         self._poller.register(sub.sock, zmq.POLLIN)
         # ZeroMQ drops a connection that brought an oversized or undecodable frame stream and
         # does not retry it: watch for that and reconnect, so one bad message costs one message
+        # (checked at each discovery scan, not polled: a reconnect waits 0.5 s anyway)
         sub.monitor = sub.sock.get_monitor_socket(zmq.EVENT_DISCONNECTED)
         self._monitors[sub.monitor] = sub
-        self._poller.register(sub.monitor, zmq.POLLIN)
         self._record_dirty = True
         return sub
 
@@ -238,6 +244,7 @@ class Node:
             now = time.monotonic()
             if now >= next_scan:
                 self._refresh_discovery()
+                self._check_unpolled_sockets()
                 next_scan = now + self.DISCOVERY_PERIOD
             timeout = next_scan - now
             if self._timers:
@@ -249,8 +256,6 @@ class Node:
                     self._deliver(sub)
                 elif sock == self._wake_fd:
                     self._drain_calls()
-                elif sock in self._monitors:
-                    self._on_disconnect(self._monitors[sock])
                 else:
                     self._on_subscription_event(sock)
                 if self.stopping:
@@ -297,7 +302,14 @@ class Node:
                 continue
             self._guard(sub.callback, decoded[1])
 
+    def _check_unpolled_sockets(self) -> None:
+        """Disconnects on the subscriptions: what the poller does not watch."""
+        for monitor, sub in self._monitors.items():
+            if monitor.getsockopt(_EVENTS) & _POLLIN:
+                self._on_disconnect(sub)
+
     def _on_disconnect(self, sub: Subscription) -> None:
+        from zmq.utils.monitor import recv_monitor_message  # imports asyncio: ~0.1 s at every node's start
         while sub.monitor.getsockopt(zmq.EVENTS) & zmq.POLLIN:
             event = recv_monitor_message(sub.monitor)
             endpoint = event.get("endpoint", b"")
