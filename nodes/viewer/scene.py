@@ -105,6 +105,17 @@ class SceneLayout:
         self._last_vertices = rest
         return rest
 
+    def set_sensor_skeleton(self, points_camera: np.ndarray | None) -> None:
+        """The sensor's NiTE-15 skeleton (camera frame), standing beside the character (its left)."""
+        points = None if points_camera is None else self.sensor_points(points_camera)
+        self.set_lines("sensor", points, NITE15_BONES, SENSOR_SKELETON)
+
+    def set_rig_skeleton(self, joints: np.ndarray | None, parents: np.ndarray | None) -> None:
+        """The retargeted rig's joints (character frame, posed), drawn beside the character (its right)."""
+        if joints is None or parents is None:
+            return self.set_lines("rig", None, None, RIG_SKELETON)
+        self.set_lines("rig", self.rig_points(joints), bone_segments(parents), RIG_SKELETON)
+
     def sensor_points(self, points_camera: np.ndarray) -> np.ndarray:
         """The sensor's NiTE-15 skeleton (camera frame) placed beside the character (its left)."""
         p = np.asarray(points_camera, dtype=np.float64) * np.array([-1.0, 1.0, -1.0])
@@ -223,17 +234,6 @@ class RasterScene(SceneLayout):
         self.lines[name] = (np.ascontiguousarray(points, dtype=np.float64),
                             np.ascontiguousarray(segments, dtype=np.int32), _rgb8(colour))
 
-    def set_sensor_skeleton(self, points_camera: np.ndarray | None) -> None:
-        """The sensor's NiTE-15 skeleton (camera frame), standing beside the character (its left)."""
-        points = None if points_camera is None else self.sensor_points(points_camera)
-        self.set_lines("sensor", points, NITE15_BONES, SENSOR_SKELETON)
-
-    def set_rig_skeleton(self, joints: np.ndarray | None, parents: np.ndarray | None) -> None:
-        """The retargeted rig's joints (character frame, posed), drawn beside the character (its right)."""
-        if joints is None or parents is None:
-            return self.set_lines("rig", None, None, RIG_SKELETON)
-        self.set_lines("rig", self.rig_points(joints), bone_segments(parents), RIG_SKELETON)
-
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
         """The camera's 4×4 view and projection matrices (OpenGL conventions)."""
         from .raster import look_at, perspective
@@ -337,17 +337,6 @@ class CharacterScene(SceneLayout):
         self._add("character", self.mesh, self.mesh_material)
         self._last_vertices = np.asarray(vertices)
         self._follow(self._last_vertices)
-
-    def set_sensor_skeleton(self, points_camera: np.ndarray | None) -> None:
-        """The sensor's NiTE-15 skeleton (camera frame), standing beside the character (its left)."""
-        points = None if points_camera is None else self.sensor_points(points_camera)
-        self.set_lines("sensor", points, NITE15_BONES, SENSOR_SKELETON)
-
-    def set_rig_skeleton(self, joints: np.ndarray | None, parents: np.ndarray | None) -> None:
-        """The retargeted rig's joints (character frame, posed), drawn beside the character (its right)."""
-        if joints is None or parents is None:
-            return self.set_lines("rig", None, None, RIG_SKELETON)
-        self.set_lines("rig", self.rig_points(joints), bone_segments(parents), RIG_SKELETON)
 
     def set_lines(self, name: str, points: np.ndarray | None, segments: np.ndarray | None,
                   colour: tuple[float, float, float]) -> None:

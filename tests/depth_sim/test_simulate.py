@@ -84,7 +84,10 @@ def test_motion_from_pose_and_skeleton_bags_matches_the_bvh(walk, tmp_path):
     import_bvh(walk, skel, start=50.0)
     from_skel = load_motion(skel, rig)
     assert from_skel.kind == "skeleton" and len(from_skel) == len(bvh)
-    assert np.abs(from_skel.rotations - bvh.rotations).max() < 1e-3      # /skeleton/truth: the same positions
+    # /skeleton/truth: the same positions, stored as float32 — the same motion within a fraction of a
+    # degree per joint (the retarget's straight-limb twist hint reacts to the last bits)
+    dots = np.abs(np.sum(from_skel.rotations * bvh.rotations, axis=-1)).clip(0, 1)
+    assert np.degrees(2 * np.arccos(dots)).max() < 0.5
     # a /pose bag of another rig is refused with what was expected
     with pytest.raises(UserError, match="rig 'riggedfigure'"):
         load_motion(poses, load_rig("rigs/riggedfigure/rig.yaml"))
