@@ -217,12 +217,14 @@ def _substitute(value: Any, args: dict[str, str], path: Path, line: int) -> Any:
     return Substituted(result)
 
 
-def _resolve_include(ref: str, including: Path) -> Path:
-    for base in (including.parent, REPO_ROOT, Path.cwd()):
+def _resolve_include(ref: str, including: Path, line: int = 1) -> Path:
+    bases = (including.parent, REPO_ROOT, Path.cwd())
+    for base in bases:
         p = (base / ref).resolve()
         if p.exists():
             return p
-    return (including.parent / ref).resolve()
+    raise UserError(f"{including}:{line}: included launch file '{ref}' not found (looked in "
+                    + ", ".join(dict.fromkeys(str(b.resolve()) for b in bases)) + ")")
 
 
 def load_launch(path: str | Path, overrides: dict[str, str] | None = None) -> LaunchDescription:
@@ -295,7 +297,7 @@ def _load(path: Path, given: dict[str, str], desc: LaunchDescription, seen: dict
         else:
             raise UserError(f"{path}:{line}: an include is a path or {{file: PATH, args: {{...}}}}")
         child_given = {**args, **{k: str(v) for k, v in inc_args.items()}}
-        _load(_resolve_include(ref, path), child_given, desc, seen, [*stack, path], top=False)
+        _load(_resolve_include(ref, path, line), child_given, desc, seen, [*stack, path], top=False)
 
 
 def _node_spec(entry: dict, path: Path, line: int, seen: dict[str, str]) -> NodeSpec:

@@ -37,6 +37,8 @@ BAD = {
     "duplicate_name": ("nodes:\n  - {name: a, node: 'tests.runtime.example_nodes:Talker'}\n  - {name: a, node: 'tests.runtime.example_nodes:Listener'}\n",
                        r"l\.yaml:3: duplicate node name 'a' \(first at .*l\.yaml:2\)"),
     "unknown_key": ("nodes:\n  - {name: a, node: 'tests.runtime.example_nodes:Talker', respwan: true}\n", r"unknown node key 'respwan'"),
+    "missing_include": ("nodes: []\ninclude:\n  - nope/missing.yaml\n",
+                        r"l\.yaml:\d+: included launch file 'nope/missing\.yaml' not found \(looked in "),
     "bad_flag": ("nodes:\n  - {name: a, node: 'tests.runtime.example_nodes:Talker', required: maybe}\n", r"'required' must be true or false"),
     "not_mapping": ("- a\n- b\n", r"l\.yaml:1: expected a mapping"),
 }
