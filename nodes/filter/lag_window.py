@@ -13,6 +13,7 @@ history, filling gaps and flushing at the end of a stream. A filter subclasses i
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import Any
 
 import numpy as np
@@ -22,7 +23,7 @@ from messages.types import FLAG_OUTLIER, FLAG_PREDICTED
 from .fixed_lag_smoother import FixedLagSmoother
 
 
-class LagWindow:
+class LagWindow(ABC):
     def __init__(self, smoother: FixedLagSmoother, n_joints: int, channel_shape: tuple, emit_lag: int,
                  max_rejected: int):
         self.smoother = smoother
@@ -96,8 +97,9 @@ class LagWindow:
             return None
         return self._emit(out, lag_slot)
 
+    @abstractmethod
     def _emit(self, out: np.ndarray, slot: int):
-        raise NotImplementedError
+        """The filter's output for the smoothed channels ``out`` of the frame in ``slot``."""
 
     def _after_fill(self, predicted: np.ndarray) -> None:
         """Called after each predicted frame pushed by :meth:`fill`."""
