@@ -28,6 +28,7 @@ from nodes.errors import UserError
 from .bone_map import RIG_JOINTS, RIG_PARENT, map_bones
 from .embedding import detect_forward, embed_skeleton
 from .format import AXES, UNITS
+from .humanoid import humanoid_landmarks
 from .mhskel import NITE_DRIVE, write_rig_yaml
 
 __all__ = ["import_character", "ImportResult"]
@@ -99,18 +100,6 @@ def _write_obj(path: Path, V: np.ndarray, F: np.ndarray, header: list[str]) -> N
         fh.write("".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in F))
 
 
-def _landmarks(heads: dict[str, np.ndarray], present: set[str]) -> dict:
-    shoulder_mid = 0.5 * (heads["upperarm.L"] + heads["upperarm.R"])
-    lm: dict = {"HEAD": {"joint": "head", "at": 0.5},
-                "NECK": {"joint": "chest", "position": [float(v) for v in shoulder_mid]},
-                "TORSO": "chest"}
-    for s in ("L", "R"):
-        lm.update({f"{s}_SHOULDER": f"upperarm.{s}", f"{s}_ELBOW": f"lowerarm.{s}",
-                   f"{s}_HAND": f"hand.{s}", f"{s}_HIP": f"upperleg.{s}",
-                   f"{s}_KNEE": f"lowerleg.{s}", f"{s}_FOOT": f"foot.{s}"})
-    return lm
-
-
 def _rig_parent(j: str, present: set[str]) -> str | None:
     p = RIG_PARENT[j]
     while p is not None and p not in present:
@@ -129,7 +118,7 @@ def _write_rig(out: Path, name: str, header: list[str], joints: dict[str, tuple[
     rows = [(j, _rig_parent(j, present), joints[j][0], joints[j][1]) for j in order]
     path = out / "rig.yaml"
     write_rig_yaml(path, name=name, header=header, joints=rows, drive=drive,
-                   landmarks=_landmarks(heads, present), extra=extra,
+                   landmarks=humanoid_landmarks(heads), extra=extra,
                    up=_axis_name(up) if isinstance(_axis_name(up), str) else str(_axis_name(up)),
                    forward=_axis_name(forward) if isinstance(_axis_name(forward), str) else str(_axis_name(forward)),
                    units=units)
