@@ -164,7 +164,11 @@ def test_record_and_hz_attached_the_demo_keeps_its_rate(demo):
     # subscription skips the ones superseded before its loop got to them (counted, not lost)
     receipts = np.loadtxt(demo["out"] / "receipts.csv", delimiter=",", skiprows=1)
     seen = demo["diagnostics"]["viewer"]["subscribed"]["/mesh"]
-    assert seen["count"] + seen.get("missed", 0) == mesh.count, (seen, mesh.count)
+    # exact but for the ends: the first mesh can go out before the viewer's subscription is
+    # connected (not a gap: no earlier sequence number), and its last /diagnostics report may
+    # precede the take's final frame
+    accounted = seen["count"] + seen.get("missed", 0)
+    assert mesh.count - 2 <= accounted <= mesh.count, (seen, mesh.count)
     assert len(receipts) == seen["count"] - seen.get("skipped", 0), (len(receipts), seen)
     assert len(receipts) >= 0.5 * mesh.count, (len(receipts), mesh.count)
     # what it drew came at the sensor's pace: stamps 1/30 s apart for consecutive frames
